@@ -5,23 +5,23 @@
 //! Between solutions i and i+1 the camera turns by `ΔA_i = A_iᵀ·A_{i+1}` (camera frame of
 //! i). Integrating the box-frame rates `ĝ = O·diag(1/k)·g̃ − β` (g̃ lag-corrected, β the box
 //! frame bias) gives `ΔG_i = Π exp([ĝ·dt]×)`, and with `ω_C = R·ĝ` exactly
-//! `ΔA_i = R·ΔG_i·Rᵀ`, so the rotation vectors obey `a_i = R·b_i`. With the motion about
-//! nearly one axis `u`, the rotation about `u` is not seen; pseudo-pairs `(e_j, e_j)` of
-//! weight 1e-6 of the data pick, among the rotations the data allow, the smallest
-//! (nearest the prior's centre). The bias enters as `b_i(β) ≈ b_i(0) + B_i·β`, `B_i` by
-//! differences of integrations with β along each axis; β is fitted per block of
-//! `bias_block_s`, alternating with R (Kabsch by SVD). The guess is good to the
+//! `ΔA_i = R·ΔG_i·Rᵀ`, so the rotation vectors obey `a_i = R·b_i`. The bias enters as
+//! `b_i(β) ≈ b_i(0) + B_i·β`, `B_i` by differences of integrations with β along each axis,
+//! with one β per block of `bias_block_s`. R and the β's are fitted jointly, with priors on
+//! both ([`fit_rotation`]): with motion about nearly one axis `u` the rotation about `u` is
+//! not seen and stays where the prior puts it, and where the biases could mimic a rotation
+//! (little net turn between solutions) the prior holds it too. The guess is good to the
 //! misalignments' size (~0.5°) — far inside Gauss–Newton's reach, where from zero a 10°
 //! rotation leaves residuals of degrees.
 
 use std::collections::BTreeMap;
 
-use nalgebra::{Matrix3, Rotation3, UnitQuaternion, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use super::sensitivity::Run;
 use crate::filter::pass::{lagged_reading, seconds_between};
 use crate::filter::{CameraFix, GyroSample};
-use crate::model::kinematics::log_so3;
+use crate::model::kinematics::{exp_so3, log_so3, skew};
 
 /// The step for the bias differences, rad/s (a secant over the biases that occur).
 const BIAS_STEP_RAD_S: f64 = 1e-5;
@@ -160,50 +160,90 @@ pub fn kabsch(h: &Matrix3<f64>) -> Rotation3<f64> {
     Rotation3::from_matrix_unchecked(u * d * v_t)
 }
 
-/// Fits R (and a bias per block of `bias_block_s`) to the pairs (module docs). `None`
-/// with no pairs.
-pub fn fit_rotation(pairs: &[RotationPair], bias_block_s: f64) -> Option<(Rotation3<f64>, f64)> {
+/// Fits R and a bias per block of `bias_block_s` to the pairs, jointly (module docs):
+/// Gauss–Newton on `a_i − exp([ε]×)·R·(b_i + B_i·β_k)` over the rotation increment ε and
+/// every block's β, with the priors N(0, `rotation_prior_sigma_rad`) on the rotation and
+/// N(0, `bias_prior_sigma_rad_s`) on each β, the pairs weighted by the misfit they show
+/// (σ² per component from the previous round, floored at `floor_rad`²). Solved jointly,
+/// a rotation that a change of the biases could mimic — little net rotation between
+/// solutions, motion about one axis — is not believed: the guess then stays near the
+/// prior's centre. `None` with no pairs.
+pub fn fit_rotation(
+    pairs: &[RotationPair],
+    bias_block_s: f64,
+    rotation_prior_sigma_rad: f64,
+    bias_prior_sigma_rad_s: f64,
+    floor_rad: f64,
+) -> Option<(Rotation3<f64>, f64)> {
     let first = pairs.first()?;
-    let block =
-        |p: &RotationPair| (p.t_start.seconds_since(first.t_start) / bias_block_s.max(1.0)) as u64;
-    let scale: f64 = pairs
+    let mut blocks: BTreeMap<u64, usize> = BTreeMap::new();
+    let block_of: Vec<usize> = pairs
         .iter()
-        .map(|p| p.camera_rad.norm() * p.box_rad.norm())
-        .sum::<f64>()
-        .max(f64::MIN_POSITIVE);
-    let mut biases: BTreeMap<u64, Vector3<f64>> = BTreeMap::new();
+        .map(|p| {
+            let key = (p.t_start.seconds_since(first.t_start) / bias_block_s.max(1.0)) as u64;
+            let next = blocks.len();
+            *blocks.entry(key).or_insert(next)
+        })
+        .collect();
+    let n = 3 + 3 * blocks.len();
     let mut rotation = Rotation3::identity();
-    let corrected = |p: &RotationPair, biases: &BTreeMap<u64, Vector3<f64>>| {
-        p.box_rad + p.box_per_bias * biases.get(&block(p)).copied().unwrap_or_default()
+    let mut beta = DVector::<f64>::zeros(n - 3);
+    let misfit = |rotation: &Rotation3<f64>, beta: &DVector<f64>, i: usize| {
+        let p = &pairs[i];
+        let b = beta.fixed_rows::<3>(3 * block_of[i]).into_owned();
+        p.camera_rad - rotation * (p.box_rad + p.box_per_bias * b)
     };
-    for _ in 0..6 {
-        let mut h = Matrix3::identity() * (1e-6 * scale);
-        for p in pairs {
-            h += p.camera_rad * corrected(p, &biases).transpose();
+    let mean_misfit2 = |rotation: &Rotation3<f64>, beta: &DVector<f64>| {
+        (0..pairs.len())
+            .map(|i| misfit(rotation, beta, i).norm_squared())
+            .sum::<f64>()
+            / pairs.len() as f64
+    };
+    let floor2 = floor_rad * floor_rad;
+    let mut noise2 = floor2.max(1e-6);
+    for _ in 0..12 {
+        let mut normal = DMatrix::<f64>::zeros(n, n);
+        let mut gradient = DVector::<f64>::zeros(n);
+        for (i, p) in pairs.iter().enumerate() {
+            let k = 3 + 3 * block_of[i];
+            let b = beta.fixed_rows::<3>(k - 3).into_owned();
+            let turned = rotation * (p.box_rad + p.box_per_bias * b);
+            let r = p.camera_rad - turned;
+            // ∂r/∂ε = [R·b]×, ∂r/∂β = −R·B.
+            let mut j = DMatrix::<f64>::zeros(3, n);
+            j.view_mut((0, 0), (3, 3)).copy_from(&skew(&turned));
+            j.view_mut((0, k), (3, 3))
+                .copy_from(&(-(rotation.matrix() * p.box_per_bias)));
+            normal += j.transpose() * &j / noise2;
+            gradient += j.transpose() * r / noise2;
         }
-        rotation = kabsch(&h);
-        // Each block's bias by least squares given R.
-        let mut normal: BTreeMap<u64, (Matrix3<f64>, Vector3<f64>)> = BTreeMap::new();
-        for p in pairs {
-            let entry = normal
-                .entry(block(p))
-                .or_insert((Matrix3::zeros(), Vector3::zeros()));
-            entry.0 += p.box_per_bias.transpose() * p.box_per_bias;
-            entry.1 += p.box_per_bias.transpose() * (rotation.inverse() * p.camera_rad - p.box_rad);
+        // Priors: on the rotation (log R + ε)/σ_r, on each β/σ_b.
+        let log_r = log_so3(&rotation);
+        for a in 0..3 {
+            let w = 1.0 / (rotation_prior_sigma_rad * rotation_prior_sigma_rad);
+            normal[(a, a)] += w;
+            gradient[a] += w * log_r[a];
         }
-        biases.clear();
-        for (key, (a, b)) in normal {
-            let ridge = Matrix3::identity() * (1e-9 * a.trace()).max(f64::MIN_POSITIVE);
-            if let Some(chol) = (a + ridge).cholesky() {
-                biases.insert(key, chol.solve(&b));
-            }
+        for c in 3..n {
+            let w = 1.0 / (bias_prior_sigma_rad_s * bias_prior_sigma_rad_s);
+            normal[(c, c)] += w;
+            gradient[c] += w * beta[c - 3];
+        }
+        // Gauss–Newton: (JᵀJ/σ² + P)·δ = −(Jᵀr/σ² + P·x), r = a − R·b, x the prior residual.
+        let Some(chol) = normal.cholesky() else {
+            break;
+        };
+        let step = chol.solve(&(-gradient));
+        rotation = exp_so3(&Vector3::new(step[0], step[1], step[2])) * rotation;
+        for c in 3..n {
+            beta[c - 3] += step[c];
+        }
+        noise2 = (mean_misfit2(&rotation, &beta) / 3.0).max(floor2);
+        if step.rows(0, 3).amax() < 1e-10 {
+            break;
         }
     }
-    let sum2: f64 = pairs
-        .iter()
-        .map(|p| (p.camera_rad - rotation * corrected(p, &biases)).norm_squared())
-        .sum();
-    Some((rotation, (sum2 / pairs.len() as f64).sqrt()))
+    Some((rotation, mean_misfit2(&rotation, &beta).sqrt()))
 }
 
 #[cfg(test)]
@@ -268,7 +308,7 @@ mod tests {
         }];
         let pairs = rotation_pairs(&gyro, &fixes, &runs, &Matrix3::identity(), 0);
         assert_eq!(pairs.len(), fixes.len() - 1);
-        let (found, rms) = fit_rotation(&pairs, 1e9).expect("pairs");
+        let (found, rms) = fit_rotation(&pairs, 1e9, 0.17, 1.5e-4, 1e-9).expect("pairs");
         let error = (found.inverse() * r).angle();
         assert!(error < 1e-5, "rotation off by {error:e} rad (rms {rms:e})");
     }

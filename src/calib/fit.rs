@@ -67,6 +67,11 @@ pub struct Calibration {
     pub data_span_s: f64,
     /// The motion's principal axis (with the fitted model).
     pub motion: MotionAxis,
+    /// The effective orientation error the σ's predict for this flight's own motion,
+    /// `√(Σ_ij Cov_ij·tr(A_i·M·A_jᵀ)/tr M)` with `A_i = ∂Cs/∂p_i·Cs⁻¹`, `M = Σω·ωᵀ·dt` and the
+    /// posterior covariance (data, prior, held parameters): what the pointing feels of
+    /// the angles' uncertainty, unseen directions included.
+    pub predicted_orientation_error_rad: f64,
     /// Every iteration.
     pub history: Vec<Iteration>,
     /// The rotation angles' prior σ (the unit of the rotation coordinates).
@@ -197,6 +202,59 @@ impl Coordinates<'_> {
             }),
         )
     }
+
+    /// `∂r/∂z` of the innovations, from their derivatives by the parameters: `σ`-scaled,
+    /// and for the rotation `∂r/∂(r1, r2, r3) · ∂(r1, r2, r3)/∂δ · σ_r`.
+    fn data_jacobian(
+        &self,
+        evaluation: &Evaluation,
+        euler_per_delta: &Matrix3<f64>,
+    ) -> DMatrix<f64> {
+        DMatrix::from_fn(3 * evaluation.rows.len(), self.params.len(), |r, c| {
+            let row = &evaluation.rows[r / 3].jacobian;
+            if (3..6).contains(&c) {
+                (0..3)
+                    .map(|e| row[(r % 3, 3 + e)] * euler_per_delta[(e, c - 3)])
+                    .sum::<f64>()
+                    * self.rotation_sigma_rad
+            } else {
+                row[(r % 3, self.params[c].index())] * self.sigma[c]
+            }
+        })
+    }
+
+    /// The residuals and Jacobian the fit sees at `z`: the innovations, then the prior
+    /// `√w·(p − p₀)/σ` (its rotation part through the Euler angles of `R(δ)`).
+    fn linearise(&self, evaluation: &Evaluation, z: &DVector<f64>, weight: f64) -> Linearisation {
+        let n = self.params.len();
+        let m = 3 * evaluation.rows.len();
+        let euler_per_delta = self.euler_per_delta(z);
+        let mut residuals = DVector::zeros(m + n);
+        let mut jacobian = DMatrix::zeros(m + n, n);
+        for (i, row) in evaluation.rows.iter().enumerate() {
+            residuals
+                .fixed_rows_mut::<3>(3 * i)
+                .copy_from(&row.residual);
+        }
+        jacobian
+            .view_mut((0, 0), (m, n))
+            .copy_from(&self.data_jacobian(evaluation, &euler_per_delta));
+        let prior_z = self.prior_z(z);
+        for c in 0..n {
+            residuals[m + c] = weight * prior_z[c];
+            if (3..6).contains(&c) {
+                for d in 0..3 {
+                    jacobian[(m + c, 3 + d)] = weight * euler_per_delta[(c - 3, d)];
+                }
+            } else {
+                jacobian[(m + c, c)] = weight;
+            }
+        }
+        Linearisation {
+            residuals,
+            jacobian,
+        }
+    }
 }
 
 /// Calibrates the gyro model on `windows` of the flight, starting from `given` (its
@@ -249,43 +307,9 @@ pub fn calibrate(
                 warmup_s: config.warmup_s,
             });
         }
-        let euler_per_delta = coordinates.euler_per_delta(z);
-        let mut residuals = DVector::zeros(m + n);
-        let mut jacobian = DMatrix::zeros(m + n, n);
-        for (i, row) in evaluation.rows.iter().enumerate() {
-            for a in 0..3 {
-                residuals[3 * i + a] = row.residual[a];
-                for (c, &q) in params.iter().enumerate() {
-                    if !(3..6).contains(&c) {
-                        jacobian[(3 * i + a, c)] = row.jacobian[(a, q.index())] * sigma[c];
-                    }
-                }
-                // ∂r/∂z_δ = ∂r/∂(r1, r2, r3) · ∂(r1, r2, r3)/∂δ · σ_r.
-                for c in 0..3 {
-                    let mut sum = 0.0;
-                    for e in 0..3 {
-                        sum += row.jacobian[(a, 3 + e)] * euler_per_delta[(e, c)];
-                    }
-                    jacobian[(3 * i + a, 3 + c)] = sum * config.rotation_prior_sigma_rad;
-                }
-            }
-        }
-        let prior_z = coordinates.prior_z(z);
-        for c in 0..n {
-            residuals[m + c] = weight * prior_z[c];
-            if (3..6).contains(&c) {
-                for d in 0..3 {
-                    jacobian[(m + c, 3 + d)] = weight * euler_per_delta[(c - 3, d)];
-                }
-            } else {
-                jacobian[(m + c, c)] = weight;
-            }
-        }
+        let linearisation = coordinates.linearise(&evaluation, z, weight);
         log.push((z.clone(), evaluation));
-        Ok(Linearisation {
-            residuals,
-            jacobian,
-        })
+        Ok(linearisation)
     };
     let settings = LmSettings {
         damping: Damping::Identity,
@@ -315,17 +339,7 @@ pub fn calibrate(
         ..coordinates
     };
     let euler_per_delta = anchored.euler_per_delta(&anchored.start(&fitted));
-    let data_jacobian = DMatrix::from_fn(3 * at_solution.rows.len(), n, |r, c| {
-        let row = &at_solution.rows[r / 3].jacobian;
-        if (3..6).contains(&c) {
-            (0..3)
-                .map(|e| row[(r % 3, 3 + e)] * euler_per_delta[(e, c - 3)])
-                .sum::<f64>()
-                * config.rotation_prior_sigma_rad
-        } else {
-            row[(r % 3, params[c].index())] * sigma[c]
-        }
-    });
+    let data_jacobian = anchored.data_jacobian(at_solution, &euler_per_delta);
     let held: Vec<Param> = Param::set(true, true)
         .into_iter()
         .filter(|p| !params.contains(p))
@@ -349,7 +363,10 @@ pub fn calibrate(
             prior_weight: config.prior_weight,
         },
     );
-    let motion = motion_axis(&problem.rate_moment(&fitted)?);
+    let moment = problem.rate_moment(&fitted)?;
+    let motion = motion_axis(&moment);
+    let predicted_orientation_error_rad =
+        predicted_orientation_error(&fitted, &params, &uncertainty, &moment);
     Ok(Calibration {
         rotation_prior_sigma_rad: config.rotation_prior_sigma_rad,
         params,
@@ -368,6 +385,7 @@ pub fn calibrate(
         solutions: problem.solutions(),
         data_span_s: problem.data_span_s(),
         motion,
+        predicted_orientation_error_rad,
         history: outcome.history,
     })
 }
@@ -379,6 +397,7 @@ fn closed_form_rotation(
     given: &BoxParams,
     config: &CalibConfig,
 ) -> Option<(([f64; 3], usize), f64)> {
+    let bias_prior_sigma_rad_s = problem.filter_config().initial_bias_sigma_rad_s;
     let o = box_from_gyro(&MisalignmentAngles::from_array(given.misalignment_rad))?;
     let inverse_gains = Matrix3::from_diagonal(&Vector3::from(given.gains.map(|k| 1.0 / k)));
     let box_from_gyro_scaled = o * inverse_gains;
@@ -393,8 +412,52 @@ fn closed_form_rotation(
             lag_ns,
         ));
     }
-    let (rotation, rms) = fit_rotation(&pairs, config.first_guess_bias_block_s)?;
+    let (rotation, rms) = fit_rotation(
+        &pairs,
+        config.first_guess_bias_block_s,
+        config.rotation_prior_sigma_rad,
+        bias_prior_sigma_rad_s,
+        // The gyros' own white noise over ~40 s between solutions: the least misfit to
+        // expect (4″/√s·√40 s ≈ 25″).
+        1.2e-4,
+    )?;
     Some(((rotation_angles_of(rotation.matrix()), pairs.len()), rms))
+}
+
+/// [`Calibration::predicted_orientation_error_rad`].
+fn predicted_orientation_error(
+    fitted: &BoxParams,
+    params: &[Param],
+    uncertainty: &Uncertainty,
+    moment: &Matrix3<f64>,
+) -> f64 {
+    let (Some(derivatives), Some(inverse)) = (
+        fitted.scaled_derivatives(),
+        fitted
+            .camera_from_gyro_scaled()
+            .and_then(|c| c.try_inverse()),
+    ) else {
+        return f64::NAN;
+    };
+    let a: Vec<Matrix3<f64>> = params
+        .iter()
+        .map(|p| derivatives[p.index()] * inverse)
+        .collect();
+    let trace = moment.trace();
+    if trace <= 0.0 {
+        return f64::NAN;
+    }
+    let u = uncertainty;
+    let mut variance = 0.0;
+    for i in 0..params.len() {
+        for j in 0..params.len() {
+            let covariance = u.correlation[(i, j)] * u.posterior_sigma[i] * u.posterior_sigma[j];
+            if covariance != 0.0 {
+                variance += covariance * (a[i] * moment * a[j].transpose()).trace();
+            }
+        }
+    }
+    (variance.max(0.0) / trace).sqrt()
 }
 
 /// The principal axis of `Σ ω·ωᵀ·dt` and its share of the trace.

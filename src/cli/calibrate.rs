@@ -146,6 +146,9 @@ pub struct CalibrationReport {
     pub motion_axis_camera: [f64; 3],
     /// Share of `Σ|ω|²·dt` about that axis.
     pub motion_axis_fraction: f64,
+    /// The effective orientation error (rms `|δC·C⁻¹·ω|/|ω|` over this flight's motion) the
+    /// uncertainties predict, unseen directions included: whether they matter here.
+    pub predicted_orientation_error_rad: Option<f64>,
     /// What the numbers mean for this flight, in words.
     pub note: String,
     /// Levenberg–Marquardt iterations (one filter pass each).
@@ -260,16 +263,30 @@ impl CalibrationReport {
             .collect();
         let axis = calibration.motion.axis;
         let unseen = u.directions.iter().filter(|d| !d.constrained).count();
+        let predicted = calibration.predicted_orientation_error_rad;
+        let consequence = if predicted <= 1e-3 {
+            format!(
+                "the uncertainties predict an effective orientation error of {predicted:.1e} rad on this \
+                 flight's motion: harmless to its pointing"
+            )
+        } else {
+            format!(
+                "the uncertainties predict an effective orientation error of {predicted:.1e} rad on this \
+                 flight's motion: NOT harmless — too few solutions, or too little turning between them, \
+                 to hold the angles (use more of the flight, or motion about more axes)"
+            )
+        };
         let note = if unseen == 0 {
-            "every direction of the parameter space is constrained by this flight's motion"
-                .to_string()
+            format!(
+                "every direction of the parameter space is constrained by this flight's motion; {consequence}"
+            )
         } else {
             format!(
                 "{:.2} % of the motion (Σ|ω|²) is about the camera axis ({:.3}, {:.3}, {:.3}): \
-                 {unseen} of {} directions of the parameter space are not constrained by it \
-                 (rotations about that axis, and misalignments that only tilt the rates across \
-                 it); {} have no σ (null) and stay where the prior holds them — harmless to this \
-                 flight's pointing, but not measured",
+                 {unseen} of {} directions of the parameter space are not constrained by the data \
+                 (with one-axis motion: rotations about that axis, and misalignments that only tilt \
+                 the rates across it); {} have no σ (null) and stay where the prior holds them, not \
+                 measured; {consequence}",
                 100.0 * calibration.motion.fraction,
                 axis.x,
                 axis.y,
@@ -294,6 +311,7 @@ impl CalibrationReport {
             unconstrained,
             motion_axis_camera: [axis.x, axis.y, axis.z],
             motion_axis_fraction: calibration.motion.fraction,
+            predicted_orientation_error_rad: finite(predicted),
             note,
             iterations: calibration.iterations,
             termination: calibration.termination.name().into(),
@@ -396,6 +414,12 @@ impl CalibrationReport {
             "motion_axis_fraction".into(),
             format_f64(self.motion_axis_fraction),
         );
+        if let Some(predicted) = self.predicted_orientation_error_rad {
+            r.insert(
+                "predicted_orientation_error_rad".into(),
+                format_f64(predicted),
+            );
+        }
         r.insert("parameters".into(), json(&self.parameters));
         r.insert("correlation".into(), json(&self.correlation));
         r.insert("directions".into(), json(&self.directions));
@@ -539,6 +563,16 @@ pub fn fit_flight(
         calib::FirstGuessKind::Config => "config",
     };
     let report = CalibrationReport::new(gyro_box, &calibration, &used, method, read_s, fit_s);
+    if report
+        .predicted_orientation_error_rad
+        .is_none_or(|e| e > settings.constrained_sigma_rad)
+    {
+        eprintln!(
+            "warning: {}: the calibration does not hold the angles well enough for this flight's motion (predicted orientation error {:.1e} rad): use more of the flight, or motion about more axes",
+            flight.display(),
+            calibration.predicted_orientation_error_rad
+        );
+    }
     let mut out = config.clone();
     let overrides = out
         .gyro_box

@@ -258,8 +258,17 @@ fn a_calibration_is_a_config_that_reconstruct_takes_back() {
         ..truth
     };
     let before = orientation_error(&uncalibrated, &truth, &rates);
-    eprintln!("40 min: orientation error {error:.2e} (uncalibrated {before:.2e})");
+    let predicted = report
+        .predicted_orientation_error_rad
+        .expect("a predicted error");
+    eprintln!(
+        "40 min: orientation error {error:.2e}, predicted {predicted:.2e} (uncalibrated {before:.2e})"
+    );
     assert!(error < 1e-3, "orientation error {error:.2e}");
+    assert!(
+        error < 3.0 * predicted,
+        "error {error:.2e}, predicted {predicted:.2e}"
+    );
     // The LD motion turns about one axis: the report says which directions it leaves
     // unseen instead of quoting a σ for them.
     assert!(
@@ -423,8 +432,11 @@ fn six_hour_flights_calibrate_to_the_paper() {
         let report = config.calibration.clone().expect("report");
         let (truth, fitted) = (truth_box(&flight), fitted_box(&config));
         let error = orientation_error(&fitted, &truth, &true_rates(&flight));
+        let predicted = report
+            .predicted_orientation_error_rad
+            .expect("a predicted error");
         eprintln!(
-            "seed {seed}: {} iterations ({}), {elapsed_s:.1} s, orientation error {error:.2e}",
+            "seed {seed}: {} iterations ({}), {elapsed_s:.1} s, orientation error {error:.2e} (predicted {predicted:.2e})",
             report.iterations, report.termination
         );
         let (observables, angles) = pulls(&report, &fitted, &truth);
@@ -441,6 +453,10 @@ fn six_hour_flights_calibrate_to_the_paper() {
         eprintln!("seed {seed}: calibrated RMS {rms:.2}″ over {throws} throws of 35–45 s");
         assert!(report.converged, "seed {seed}: {}", report.termination);
         assert!(error <= 1e-3, "seed {seed}: orientation error {error:.2e}");
+        assert!(
+            error <= 3.0 * predicted,
+            "seed {seed}: error {error:.2e}, predicted {predicted:.2e}"
+        );
         for pull in observables.iter().chain(&angles) {
             assert!(pull.abs() <= 3.0, "seed {seed}: off by {pull:.2}σ");
         }
