@@ -3,7 +3,7 @@
 //!
 //! The fit works in `z = (p − p₀)/σ_prior` (p₀: 0 for the angles, the given value for the
 //! gains and lag; the rotation as a small rotation applied to the first guess, see
-//! [`Coordinates`]), within `|z| ≤ bound_sigmas`, and minimises
+//! `Coordinates`), within `|z| ≤ bound_sigmas`, and minimises
 //! `Σ νᵀS⁻¹ν + w·|(p − p₀)/σ|²`: the metric ([`super::problem`]) plus the prior, which holds the
 //! directions the motion does not excite ([`super::uncertainty`]) and is negligible in
 //! the others. Each evaluation is one forward and one backward pass per run, which give

@@ -18,8 +18,8 @@
 //! **Why one pass per iteration.** A residual at solution i depends on the angles through
 //! the whole stretch of gyro data the pass has integrated before it, so finite
 //! differences cost one pass per parameter (seven per iteration for six angles). The
-//! passes here propagate the sensitivities alongside the state instead, at about a tenth
-//! of a pass's cost.
+//! passes here propagate the sensitivities alongside the state instead, for a fraction of
+//! a pass's cost (`BENCHMARKS.md`: ~0.7 µs per sample and pass with them).
 
 pub mod config;
 pub mod error;

@@ -6,7 +6,7 @@
 //! [`UkfState::predict`] and [`UkfState::update`] in the same order, split at the same
 //! solutions — with the gate off (the metric at a poor guess would look like outliers
 //! everywhere), so the innovations are the filter's own (tested against
-//! [`crate::filter::reconstruct`]). Alongside the mean `x` each pass carries
+//! [`crate::filter::reconstruct()`]). Alongside the mean `x` each pass carries
 //! `Σ = ∂x/∂p` (`N` states × `P` parameters):
 //!
 //! ```text
@@ -67,7 +67,7 @@ pub struct Run {
 }
 
 /// Cuts the gyro samples at steps longer than `hard_gap_limit_s`, as
-/// [`crate::filter::reconstruct`] does, with the solutions inside each run.
+/// [`crate::filter::reconstruct()`] does, with the solutions inside each run.
 pub fn runs(gyro: &[GyroSample], fixes: &[CameraFix], hard_gap_limit_s: f64) -> Vec<Run> {
     let mut out = Vec::new();
     let mut start = 0;
