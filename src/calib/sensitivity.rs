@@ -6,7 +6,7 @@
 //! [`UkfState::predict`] and [`UkfState::update`] in the same order, split at the same
 //! solutions — with the gate off (the metric at a poor guess would look like outliers
 //! everywhere), so the innovations are the filter's own (tested against
-//! [`crate::filter::reconstruct`]). Alongside the mean `x` each pass carries
+//! [`crate::filter::reconstruct()`]). Alongside the mean `x` each pass carries
 //! `Σ = ∂x/∂p` (`N` states × `P` parameters):
 //!
 //! ```text
@@ -28,7 +28,6 @@
 use std::ops::Range;
 
 use nalgebra::{Matrix3, SMatrix, Vector3};
-use rayon::prelude::*;
 
 use super::params::ALL_PARAMS;
 use crate::filter::pass::{lagged_reading, seconds_between};
@@ -68,7 +67,7 @@ pub struct Run {
 }
 
 /// Cuts the gyro samples at steps longer than `hard_gap_limit_s`, as
-/// [`crate::filter::reconstruct`] does, with the solutions inside each run.
+/// [`crate::filter::reconstruct()`] does, with the solutions inside each run.
 pub fn runs(gyro: &[GyroSample], fixes: &[CameraFix], hard_gap_limit_s: f64) -> Vec<Run> {
     let mut out = Vec::new();
     let mut start = 0;
@@ -127,31 +126,6 @@ pub fn reading_slope(gyro: &[GyroSample], k: usize, lag_ns: i64) -> Vector3<f64>
 }
 
 impl SensitivityContext<'_> {
-    /// Both passes over every run, in parallel (a run's forward and backward passes are
-    /// independent). Rows in time order, forward before backward at the same solution.
-    /// `N`: 3 or 6 states; `P`: 6 (angles) or 10 (all parameters) sensitivity columns.
-    pub fn rows<const N: usize, const P: usize>(
-        &self,
-        runs: &[Run],
-    ) -> Result<Vec<Row>, FilterError> {
-        let tasks: Vec<(usize, Pass)> = (0..runs.len())
-            .flat_map(|i| [(i, Pass::Forward), (i, Pass::Backward)])
-            .collect();
-        let parts: Vec<Vec<Row>> = tasks
-            .par_iter()
-            .map(|&(i, pass)| {
-                let run = &runs[i];
-                match pass {
-                    Pass::Forward => self.forward::<N, P>(run.samples.clone(), run.fixes.clone()),
-                    Pass::Backward => self.backward::<N, P>(run.samples.clone(), run.fixes.clone()),
-                }
-            })
-            .collect::<Result<_, _>>()?;
-        let mut rows: Vec<Row> = parts.into_iter().flatten().collect();
-        rows.sort_by_key(|r| (r.fix, r.pass == Pass::Backward));
-        Ok(rows)
-    }
-
     /// The forward pass over `run` with the solutions `fixes`.
     pub fn forward<const N: usize, const P: usize>(
         &self,
