@@ -9,31 +9,14 @@ use std::path::Path;
 use gyrostar::calib::BoxParams;
 use gyrostar::cli::calibrate::CalibrationReport;
 use gyrostar::cli::reconstruct::ReconstructConfig;
-use gyrostar::cli::simulate::write_flight;
-use gyrostar::io::messages::{AttitudeEstimateMsg, AttitudeMsg, ResidualMsg};
-use gyrostar::io::{LogFile, Provenance, topics};
+use gyrostar::io::messages::AttitudeMsg;
+use gyrostar::io::{LogFile, topics};
 use gyrostar::model::attitude::Attitude;
 use gyrostar::model::kinematics::body_rate_between;
-use gyrostar::model::units::{rad_to_arcsec, wrap_pi};
 use gyrostar::sim::config::SimConfig;
 use nalgebra::{Matrix3, Vector3};
 
-use crate::common::{gyrostar, temp_dir};
-
-fn simulate(config: &SimConfig, path: &Path) {
-    write_flight(config, path, &[], Provenance::default(), false).expect("simulate");
-}
-
-fn run_ok(args: &[&str]) -> std::process::Output {
-    let output = gyrostar(args);
-    assert!(
-        output.status.success(),
-        "gyrostar {}: {}",
-        args.join(" "),
-        String::from_utf8_lossy(&output.stderr)
-    );
-    output
-}
+use crate::common::{gyrostar, run_ok, simulate, temp_dir, throw_stats};
 
 /// The simulator's true box A: angles, gains and lag from the `truth` record.
 fn truth_box(flight: &Path) -> BoxParams {
@@ -168,51 +151,6 @@ fn pulls(
         }
     }
     (observables, constrained_angles)
-}
-
-/// Parent difference over throws of 35–45 s (solutions used by both passes), Dec and
-/// cross-Dec pooled, after the first `skip_s`: RMS ″ and the number of throws.
-fn throw_rms_arcsec(recon: &Path, flight: &Path, skip_s: f64) -> (f64, usize) {
-    let r = LogFile::open(recon).expect("recon");
-    let est = r
-        .read_topic::<AttitudeEstimateMsg>(topics::RECONSTRUCTION_ATTITUDE, None)
-        .expect("attitude");
-    let truth = LogFile::open(flight)
-        .expect("flight")
-        .read_topic::<AttitudeMsg>(topics::TRUTH_ATTITUDE, None)
-        .expect("truth");
-    let residuals = r
-        .read_topic::<ResidualMsg>(topics::RECONSTRUCTION_RESIDUALS, None)
-        .expect("residuals");
-    assert_eq!(est.len(), truth.len(), "one estimate per gyro sample");
-    let used: Vec<_> = residuals
-        .iter()
-        .filter(|s| !s.message.rejected)
-        .map(|s| s.log_time)
-        .collect();
-    let start = truth[0].log_time;
-    let (mut sum2, mut n, mut throws) = (0.0, 0usize, 0usize);
-    let mut k = 0;
-    for w in used.windows(2) {
-        let length_s = w[1].seconds_since(w[0]);
-        if !(35.0..=45.0).contains(&length_s) || w[0].seconds_since(start) < skip_s {
-            continue;
-        }
-        throws += 1;
-        while k < truth.len() && truth[k].log_time <= w[0] {
-            k += 1;
-        }
-        let mut j = k;
-        while j < truth.len() && truth[j].log_time < w[1] {
-            let (e, t) = (&est[j].message, &truth[j].message);
-            let ddec = e.dec_rad - t.dec_rad;
-            let dxdec = wrap_pi(e.ra_rad - t.ra_rad) * t.dec_rad.cos();
-            sum2 += ddec * ddec + dxdec * dxdec;
-            n += 2;
-            j += 1;
-        }
-    }
-    (rad_to_arcsec((sum2 / n as f64).sqrt()), throws)
 }
 
 fn full_noise(duration_s: f64, seed: u64) -> SimConfig {
@@ -449,7 +387,8 @@ fn six_hour_flights_calibrate_to_the_paper() {
             "-o",
             recon.to_str().expect("p"),
         ]);
-        let (rms, throws) = throw_rms_arcsec(&recon, &flight, 600.0);
+        let stats = throw_stats(&recon, &flight, 35.0, 45.0, 600.0);
+        let (rms, throws) = (stats.pooled_arcsec, stats.n_throws);
         eprintln!("seed {seed}: calibrated RMS {rms:.2}″ over {throws} throws of 35–45 s");
         assert!(report.converged, "seed {seed}: {}", report.termination);
         assert!(error <= 1e-3, "seed {seed}: orientation error {error:.2e}");

@@ -1,9 +1,15 @@
-//! Helpers shared by the integration tests: temporary directories and the binary.
+//! Helpers shared by the integration tests: temporary directories, the binary, simulated
+//! flights, and the parent difference over throws computed independently of `src/eval`
+//! (straight from the logs, so the tests check the library rather than restate it).
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use gyrostar::io::{LogWriter, Provenance};
+use gyrostar::cli::simulate::write_flight;
+use gyrostar::io::messages::{AttitudeEstimateMsg, AttitudeMsg, ResidualMsg};
+use gyrostar::io::{LogFile, LogWriter, Provenance, topics};
+use gyrostar::model::units::{rad_to_arcsec, wrap_pi};
+use gyrostar::sim::config::SimConfig;
 
 /// A fresh temporary directory, removed when dropped.
 pub fn temp_dir() -> tempfile::TempDir {
@@ -34,4 +40,89 @@ pub fn gyrostar(args: &[&str]) -> Output {
         .args(args)
         .output()
         .expect("run gyrostar")
+}
+
+/// Runs the built `gyrostar` binary and insists that it succeeds.
+pub fn run_ok(args: &[&str]) -> Output {
+    let output = gyrostar(args);
+    assert!(
+        output.status.success(),
+        "gyrostar {}: {}",
+        args.join(" "),
+        String::from_utf8_lossy(&output.stderr)
+    );
+    output
+}
+
+/// Simulates `config` into `path` through the library (what `gyrostar simulate` runs).
+pub fn simulate(config: &SimConfig, path: &Path) {
+    write_flight(config, path, &[], Provenance::default(), false).expect("simulate");
+}
+
+/// Appendix A (conventions §5): the 1-D white-noise RMS on a throw of `m` samples, ″.
+pub fn appendix_a_arcsec(m: f64, sigma_theta0_arcsec: f64, sigma_sc_arcsec: f64) -> f64 {
+    let (s0, sc) = (sigma_theta0_arcsec.powi(2), sigma_sc_arcsec.powi(2));
+    ((m * m * s0 * s0 / 6.0 + m * s0 * sc + sc * sc) / (m * s0 + 2.0 * sc)).sqrt()
+}
+
+/// The parent difference over throws whose length is within `[lo_s, hi_s]`, Dec and
+/// cross-Dec pooled, and appendix A for those throws' own lengths (σθ0 = 40″/s per
+/// 100.16 Hz sample, σsc = 1.5″: the white-noise preset).
+pub struct ThrowStats {
+    pub pooled_arcsec: f64,
+    pub n_throws: usize,
+    pub theory_arcsec: f64,
+}
+
+/// Computes [`ThrowStats`] from a reconstruction and its flight's truth; throws that
+/// start within `skip_s` of the flight's start are left out.
+pub fn throw_stats(recon: &Path, flight: &Path, lo_s: f64, hi_s: f64, skip_s: f64) -> ThrowStats {
+    let r = LogFile::open(recon).expect("recon");
+    let f = LogFile::open(flight).expect("flight");
+    let est = r
+        .read_topic::<AttitudeEstimateMsg>(topics::RECONSTRUCTION_ATTITUDE, None)
+        .expect("attitude");
+    let truth = f
+        .read_topic::<AttitudeMsg>(topics::TRUTH_ATTITUDE, None)
+        .expect("truth");
+    let residuals = r
+        .read_topic::<ResidualMsg>(topics::RECONSTRUCTION_RESIDUALS, None)
+        .expect("residuals");
+    assert_eq!(est.len(), truth.len(), "one estimate per gyro sample");
+    let used: Vec<_> = residuals
+        .iter()
+        .filter(|s| !s.message.rejected)
+        .map(|s| s.log_time)
+        .collect();
+    let start = truth[0].log_time;
+    let (mut sum2, mut n, mut throws, mut theory2) = (0.0, 0usize, 0usize, 0.0);
+    let mut k = 0;
+    for w in used.windows(2) {
+        let length_s = w[1].seconds_since(w[0]);
+        if !(lo_s..=hi_s).contains(&length_s) || w[0].seconds_since(start) < skip_s {
+            continue;
+        }
+        throws += 1;
+        while k < truth.len() && truth[k].log_time <= w[0] {
+            k += 1;
+        }
+        let mut m = 0;
+        let mut j = k;
+        while j < truth.len() && truth[j].log_time < w[1] {
+            let (e, t) = (&est[j].message, &truth[j].message);
+            let ddec = e.dec_rad - t.dec_rad;
+            let dxdec = wrap_pi(e.ra_rad - t.ra_rad) * t.dec_rad.cos();
+            sum2 += ddec * ddec + dxdec * dxdec;
+            n += 2;
+            m += 1;
+            j += 1;
+        }
+        theory2 += m as f64 * appendix_a_arcsec(m as f64, 40.0 / 100.16, 1.5).powi(2);
+    }
+    let samples = n / 2;
+    ThrowStats {
+        pooled_arcsec: rad_to_arcsec((sum2 / n as f64).sqrt()),
+        n_throws: throws,
+        theory_arcsec: (theory2 / samples as f64).sqrt(),
+    }
 }

@@ -6,19 +6,12 @@
 
 use std::path::{Path, PathBuf};
 
-use gyrostar::cli::simulate::write_flight;
-use gyrostar::io::messages::{
-    AttitudeEstimateMsg, AttitudeMsg, GyroBiasMsg, GyroBiasTruthMsg, ResidualMsg,
-};
+use gyrostar::io::messages::{AttitudeEstimateMsg, AttitudeMsg, GyroBiasMsg, GyroBiasTruthMsg};
 use gyrostar::io::{LogFile, Provenance, topics};
 use gyrostar::model::units::{arcsec_to_rad, rad_to_arcsec, wrap_pi};
 use gyrostar::sim::config::SimConfig;
 
-use crate::common::{gyrostar, temp_dir};
-
-fn simulate(config: &SimConfig, path: &Path) {
-    write_flight(config, path, &[], Provenance::default(), false).expect("simulate");
-}
+use crate::common::{gyrostar, simulate, temp_dir, throw_stats};
 
 fn reconstruct(flight: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
     let mut args = vec![
@@ -36,70 +29,6 @@ fn reconstruct(flight: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
         String::from_utf8_lossy(&output.stderr)
     );
     serde_json::from_slice(&output.stdout).expect("json summary")
-}
-
-/// Parent difference over throws whose length is within `[lo_s, hi_s]`: pooled, Dec and
-/// cross-Dec RMS (″), throws, and the appendix-A RMS for those throws' own lengths.
-struct ThrowStats {
-    pooled_arcsec: f64,
-    n_throws: usize,
-    theory_arcsec: f64,
-}
-
-fn appendix_a_arcsec(m: f64, sigma_theta0_arcsec: f64, sigma_sc_arcsec: f64) -> f64 {
-    let (s0, sc) = (sigma_theta0_arcsec.powi(2), sigma_sc_arcsec.powi(2));
-    ((m * m * s0 * s0 / 6.0 + m * s0 * sc + sc * sc) / (m * s0 + 2.0 * sc)).sqrt()
-}
-
-fn throw_stats(recon: &Path, flight: &Path, lo_s: f64, hi_s: f64, skip_s: f64) -> ThrowStats {
-    let r = LogFile::open(recon).expect("recon");
-    let f = LogFile::open(flight).expect("flight");
-    let est = r
-        .read_topic::<AttitudeEstimateMsg>(topics::RECONSTRUCTION_ATTITUDE, None)
-        .expect("attitude");
-    let truth = f
-        .read_topic::<AttitudeMsg>(topics::TRUTH_ATTITUDE, None)
-        .expect("truth");
-    let residuals = r
-        .read_topic::<ResidualMsg>(topics::RECONSTRUCTION_RESIDUALS, None)
-        .expect("residuals");
-    assert_eq!(est.len(), truth.len(), "one estimate per gyro sample");
-    let used: Vec<_> = residuals
-        .iter()
-        .filter(|s| !s.message.rejected)
-        .map(|s| s.log_time)
-        .collect();
-    let start = truth[0].log_time;
-    let (mut sum2, mut n, mut throws, mut theory2) = (0.0, 0usize, 0usize, 0.0);
-    let mut k = 0;
-    for w in used.windows(2) {
-        let length_s = w[1].seconds_since(w[0]);
-        if !(lo_s..=hi_s).contains(&length_s) || w[0].seconds_since(start) < skip_s {
-            continue;
-        }
-        throws += 1;
-        while k < truth.len() && truth[k].log_time <= w[0] {
-            k += 1;
-        }
-        let mut m = 0;
-        let mut j = k;
-        while j < truth.len() && truth[j].log_time < w[1] {
-            let (e, t) = (&est[j].message, &truth[j].message);
-            let ddec = e.dec_rad - t.dec_rad;
-            let dxdec = wrap_pi(e.ra_rad - t.ra_rad) * t.dec_rad.cos();
-            sum2 += ddec * ddec + dxdec * dxdec;
-            n += 2;
-            m += 1;
-            j += 1;
-        }
-        theory2 += m as f64 * appendix_a_arcsec(m as f64, 40.0 / 100.16, 1.5).powi(2);
-    }
-    let samples = n / 2;
-    ThrowStats {
-        pooled_arcsec: rad_to_arcsec((sum2 / n as f64).sqrt()),
-        n_throws: throws,
-        theory_arcsec: (theory2 / samples as f64).sqrt(),
-    }
 }
 
 #[test]

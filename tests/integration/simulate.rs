@@ -1,20 +1,15 @@
 //! `gyrostar simulate` on real MCAP: the noise-free round trip, the white level, the
 //! noise spectrum, star-camera spacing on the LD motion, determinism across thread counts.
 
-use gyrostar::cli::simulate::write_flight;
 use gyrostar::io::messages::{AttitudeMsg, GyroRatesMsg, StarCameraSolutionMsg};
-use gyrostar::io::{LogFile, Provenance, Stamped, topics};
+use gyrostar::io::{LogFile, Stamped, topics};
 use gyrostar::model::attitude::{Attitude, angular_separation_rad};
 use gyrostar::model::kinematics::{body_rate_between, propagate_rotation};
 use gyrostar::model::units::rad_to_arcsec;
 use gyrostar::sim::config::SimConfig;
 use nalgebra::Vector3;
 
-use crate::common::{gyrostar, temp_dir};
-
-fn simulate(config: &SimConfig, path: &std::path::Path) {
-    write_flight(config, path, &[], Provenance::default(), false).expect("simulate");
-}
+use crate::common::{gyrostar, simulate, temp_dir};
 
 fn rotation(m: &AttitudeMsg) -> nalgebra::Rotation3<f64> {
     Attitude::new(m.ra_rad, m.dec_rad, m.roll_rad).equatorial_from_camera()
