@@ -86,6 +86,26 @@ pub struct GyroBoxConfig {
     /// How well the team knows the readout lag: `instrument` records the true lag
     /// rounded to this, milliseconds (issue: "to 0.1 ms").
     pub lag_known_to_ms: f64,
+    /// Telemetry gaps: no `/gyro/<box>` readings within each (the box keeps running,
+    /// its noise and bias go on, only the readings are lost). Empty by default.
+    pub gaps: Vec<GyroGapConfig>,
+}
+
+/// A span of flight time with no readings from a gyro box.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+#[serde(deny_unknown_fields)]
+pub struct GyroGapConfig {
+    /// Start, seconds after the flight's start.
+    pub start_s: f64,
+    /// Length, seconds: the samples with `start_s ≤ t − t0 < start_s + duration_s` are lost.
+    pub duration_s: f64,
+}
+
+impl GyroGapConfig {
+    /// Whether flight time `t_s` (seconds after the start) falls in the gap.
+    pub fn contains(&self, t_s: f64) -> bool {
+        t_s >= self.start_s && t_s < self.start_s + self.duration_s
+    }
 }
 
 impl Default for GyroBoxConfig {
@@ -108,6 +128,7 @@ impl Default for GyroBoxConfig {
             magnetic_field_vertical_gauss: 0.0,
             magnetic_declination_deg: 150.0,
             lag_known_to_ms: 0.1,
+            gaps: Vec::new(),
         }
     }
 }
@@ -195,9 +216,34 @@ impl GyroBoxConfig {
                 "misalignments are small angles: each must be under 45°",
             ));
         }
+        for (i, gap) in self.gaps.iter().enumerate() {
+            if !(gap.start_s.is_finite() && gap.start_s >= 0.0) {
+                return Err(config_error(
+                    format!("{prefix}.gaps[{i}].start_s"),
+                    format!(
+                        "must be a finite number of seconds ≥ 0, not {}",
+                        gap.start_s
+                    ),
+                ));
+            }
+            if !(gap.duration_s.is_finite() && gap.duration_s > 0.0) {
+                return Err(config_error(
+                    format!("{prefix}.gaps[{i}].duration_s"),
+                    format!(
+                        "must be a positive number of seconds, not {}",
+                        gap.duration_s
+                    ),
+                ));
+            }
+        }
         self.noise.validate(&format!("{prefix}.noise"))?;
         self.readout.validate(&format!("{prefix}.readout"))?;
         Ok(())
+    }
+
+    /// Whether the box's reading at flight time `t_s` is lost in a gap.
+    pub fn in_gap(&self, t_s: f64) -> bool {
+        self.gaps.iter().any(|g| g.contains(t_s))
     }
 }
 
@@ -332,6 +378,25 @@ impl SimConfig {
         self.gps.validate()?;
         self.gyro_box_a.validate("gyro_box_a")?;
         self.gyro_box_b.validate("gyro_box_b")?;
+        for (name, b) in [
+            ("gyro_box_a", &self.gyro_box_a),
+            ("gyro_box_b", &self.gyro_box_b),
+        ] {
+            if let Some((i, g)) = b
+                .gaps
+                .iter()
+                .enumerate()
+                .find(|(_, g)| g.start_s >= self.duration_s)
+            {
+                return Err(config_error(
+                    format!("{name}.gaps[{i}].start_s"),
+                    format!(
+                        "starts at {} s, after the flight's end ({} s)",
+                        g.start_s, self.duration_s
+                    ),
+                ));
+            }
+        }
         self.star_camera.validate("star_camera")?;
         self.camera_alignment.validate("camera_alignment")?;
         self.coarse.validate("coarse")?;
@@ -410,6 +475,42 @@ mod tests {
                 .to_string()
                 .contains("start_utc")
         );
+    }
+
+    #[test]
+    fn gyro_gaps_parse_validate_and_name_the_bad_field() {
+        let mut config = SimConfig::preset("full-noise").expect("preset");
+        config.duration_s = 600.0;
+        config.gyro_box_a.gaps = vec![GyroGapConfig {
+            start_s: 100.0,
+            duration_s: 20.0,
+        }];
+        config.validate().expect("valid gap");
+        assert!(config.gyro_box_a.in_gap(100.0) && config.gyro_box_a.in_gap(119.99));
+        assert!(!config.gyro_box_a.in_gap(99.99) && !config.gyro_box_a.in_gap(120.0));
+        assert!(!config.gyro_box_b.in_gap(110.0));
+        let cases = [
+            (-1.0, 5.0, "gyro_box_a.gaps[0].start_s"),
+            (10.0, 0.0, "gyro_box_a.gaps[0].duration_s"),
+            (10.0, f64::NAN, "gyro_box_a.gaps[0].duration_s"),
+            (700.0, 5.0, "gyro_box_a.gaps[0].start_s"),
+        ];
+        for (start_s, duration_s, field) in cases {
+            let mut bad = config.clone();
+            bad.gyro_box_a.gaps[0] = GyroGapConfig {
+                start_s,
+                duration_s,
+            };
+            let err = bad.validate().expect_err(field).to_string();
+            assert!(err.contains(field), "{field}: {err}");
+        }
+        let parsed: GyroBoxConfig =
+            serde_json::from_str(r#"{"gaps": [{"start_s": 5, "duration_s": 2}]}"#).expect("json");
+        assert_eq!(parsed.gaps.len(), 1);
+        let typo = serde_json::from_str::<GyroBoxConfig>(r#"{"gaps": [{"start": 5}]}"#)
+            .expect_err("typo")
+            .to_string();
+        assert!(typo.contains("start"), "{typo}");
     }
 
     #[test]

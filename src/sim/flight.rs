@@ -576,7 +576,10 @@ pub fn simulate(
                     reason: "not finite".into(),
                 });
             }
-            sink.gyro(b.drawn.id, t, reading)?;
+            // A telemetry gap loses the reading only: the noise and bias went on.
+            if !b.config.in_gap(t.seconds_since(start)) {
+                sink.gyro(b.drawn.id, t, reading)?;
+            }
             if k.is_multiple_of(config.output.truth_bias_every_samples) {
                 sink.truth_bias(b.drawn.id, t, bias)?;
             }
@@ -701,4 +704,81 @@ fn sun_az_el(
     let az = sun.x.atan2(sun.y).rem_euclid(std::f64::consts::TAU);
     let el = sun.z.clamp(-1.0, 1.0).asin();
     (az, el)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::config::GyroGapConfig;
+
+    /// Keeps the gyro readings and the truth attitudes, drops the rest.
+    #[derive(Default)]
+    struct Readings {
+        gyro: Vec<(GyroBoxId, Timestamp, [f64; 3])>,
+        truth: usize,
+    }
+
+    impl FlightSink for Readings {
+        fn truth_attitude(&mut self, _: Timestamp, _: &Attitude) -> Result<()> {
+            self.truth += 1;
+            Ok(())
+        }
+        fn truth_horizontal(&mut self, _: Timestamp, _: &HorizontalPointing) -> Result<()> {
+            Ok(())
+        }
+        fn truth_bias(&mut self, _: GyroBoxId, _: Timestamp, _: [f64; 3]) -> Result<()> {
+            Ok(())
+        }
+        fn gyro(&mut self, id: GyroBoxId, t: Timestamp, rate_rad_s: [f64; 3]) -> Result<()> {
+            self.gyro.push((id, t, rate_rad_s));
+            Ok(())
+        }
+        fn gps(&mut self, _: Timestamp, _: &Observer) -> Result<()> {
+            Ok(())
+        }
+        fn trigger(&mut self, _: Timestamp, _: u32, _: f64, _: bool, _: &str) -> Result<()> {
+            Ok(())
+        }
+        fn solution(&mut self, _: Timestamp, _: Timestamp, _: u32, _: &Solution) -> Result<()> {
+            Ok(())
+        }
+        fn coarse(&mut self, _: Timestamp, _: &str, _: &CoarseReading) -> Result<()> {
+            Ok(())
+        }
+    }
+
+    fn run(config: &SimConfig) -> Readings {
+        let mut sink = Readings::default();
+        simulate(config, SimInputs::default(), &mut sink, &mut |_, _| {}).expect("simulate");
+        sink
+    }
+
+    #[test]
+    fn a_gyro_gap_loses_exactly_its_readings_and_changes_no_other() {
+        let mut config = SimConfig::preset("full-noise").expect("preset");
+        config.duration_s = 20.0;
+        config.star_cameras = 0;
+        let without = run(&config);
+        config.gyro_box_a.gaps = vec![GyroGapConfig {
+            start_s: 5.0,
+            duration_s: 2.5,
+        }];
+        let with = run(&config);
+        let start = config.start().expect("start");
+        assert_eq!(with.truth, without.truth, "the truth is not gapped");
+        let in_gap = |id: GyroBoxId, t: Timestamp| {
+            id == GyroBoxId::A && (5.0..7.5).contains(&t.seconds_since(start))
+        };
+        let kept: Vec<_> = without
+            .gyro
+            .iter()
+            .filter(|(id, t, _)| !in_gap(*id, *t))
+            .copied()
+            .collect();
+        // 2.5 s at 100.16 Hz (250.4 samples) from box A only; box B and every other
+        // reading bit-identical.
+        let lost = without.gyro.len() - kept.len();
+        assert!((250..=251).contains(&lost), "{lost} readings lost");
+        assert!(kept == with.gyro, "readings outside the gap changed");
+    }
 }
