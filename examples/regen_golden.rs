@@ -31,11 +31,16 @@ fn simulate(bin: &Path, name: &str, out: &Path) -> Result<(), String> {
         .as_str()
         .ok_or_else(|| format!("{}: no preset", config.display()))?;
     let partial = out.with_extension("mcap.partial");
+    // From the repository root with relative paths: the log's provenance record then
+    // names `fixtures/golden/…`, not this checkout.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let relative = |p: &Path| p.strip_prefix(root).unwrap_or(p).to_path_buf();
     let status = Command::new(bin)
+        .current_dir(root)
         .args(["simulate", "--preset", preset, "--config"])
-        .arg(&config)
+        .arg(relative(&config))
         .arg("-o")
-        .arg(&partial)
+        .arg(relative(&partial))
         .status()
         .map_err(|e| format!("{}: {e}", bin.display()))?;
     if !status.success() {
