@@ -7,6 +7,7 @@ use crate::eval::metrics::{
     Confidence, Nees, ParentDifference, SkySigma, UkfEstimate, confidence, nees, parent_difference,
     ukf_estimate,
 };
+use crate::eval::smoother::{TwoStateDifference, two_state_difference};
 use crate::eval::star_camera::{
     CurveOptions, GrowthModel, ResidualSample, StarCameraDifference, star_camera_difference,
 };
@@ -132,6 +133,8 @@ pub struct Evaluation {
     pub parent: Option<ParentDifference>,
     pub ukf: Option<UkfEstimate>,
     pub star_camera: Option<StarCameraDifference>,
+    /// The star-camera difference on the two-state model (`eval::smoother`).
+    pub two_state: Option<TwoStateDifference>,
     /// Residuals left out as warm-up (forward, backward).
     pub warm_up_left_out: (usize, usize),
     pub theory: Option<Theory>,
@@ -248,6 +251,13 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
         ..options.curves
     };
     let star_camera = star_camera_difference(&residuals, inputs.sample_times, &throws, &curves);
+    let two_state = two_state_difference(
+        inputs.residual_times,
+        inputs.residuals,
+        &residuals,
+        inputs.sample_times,
+        &throws,
+    );
     let theory = inputs
         .theory
         .and_then(|t| theory_for(t, &samples_per_throw, &selection, star_camera.as_ref()));
@@ -293,6 +303,7 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
         parent,
         ukf,
         star_camera,
+        two_state,
         warm_up_left_out,
         theory,
         map_domain,

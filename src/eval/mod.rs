@@ -15,6 +15,7 @@ pub mod evaluation;
 pub mod metrics;
 pub mod plots;
 pub mod report;
+pub mod smoother;
 pub mod star_camera;
 pub mod svg;
 pub mod theory;

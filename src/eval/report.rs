@@ -218,6 +218,42 @@ pub struct StarCameraReport {
     pub bin_width_s: f64,
     pub dec: DirectionCurves,
     pub cross_dec: DirectionCurves,
+    /// The two-state model's figures (`eval::smoother`).
+    pub two_state: Option<TwoStateReport>,
+}
+
+/// One axis of the two-state model.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AxisModelReport {
+    pub a_arcsec2_per_s: f64,
+    pub q_arcsec2_per_s3: f64,
+    pub n_residuals: usize,
+    pub nll: f64,
+    pub nll_without_drift: f64,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TwoStateReport {
+    /// The full-state combination, pooled and per axis.
+    pub rms_arcsec: f64,
+    pub dec_rms_arcsec: f64,
+    pub cross_dec_rms_arcsec: f64,
+    /// The same model combined over the angle alone (eq. 4 on its curves), pooled.
+    pub rms_angles_only_arcsec: f64,
+    pub n_samples: usize,
+    pub dec: AxisModelReport,
+    pub cross_dec: AxisModelReport,
+}
+
+fn axis_model_report(m: &crate::eval::smoother::AxisModel) -> AxisModelReport {
+    let a2 = crate::model::units::rad_to_arcsec(1.0).powi(2);
+    AxisModelReport {
+        a_arcsec2_per_s: m.a_rad2_per_s * a2,
+        q_arcsec2_per_s3: m.q_rad2_per_s3 * a2,
+        n_residuals: m.n_residuals,
+        nll: m.nll,
+        nll_without_drift: m.nll_without_drift,
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -312,6 +348,15 @@ impl Report {
                 warm_up_left_out_forward: e.warm_up_left_out.0,
                 warm_up_left_out_backward: e.warm_up_left_out.1,
                 bin_width_s: sc.dec.forward.bin_width_s,
+                two_state: e.two_state.as_ref().map(|m| TwoStateReport {
+                    rms_arcsec: arcsec(m.rms.pooled_rad),
+                    dec_rms_arcsec: arcsec(m.rms.dec_rad),
+                    cross_dec_rms_arcsec: arcsec(m.rms.cross_dec_rad),
+                    rms_angles_only_arcsec: arcsec(m.rms_angles_only.pooled_rad),
+                    n_samples: m.n_samples,
+                    dec: axis_model_report(&m.dec),
+                    cross_dec: axis_model_report(&m.cross_dec),
+                }),
                 dec: DirectionCurves {
                     forward: curve_report(&sc.dec.forward),
                     backward: curve_report(&sc.dec.backward),
@@ -399,8 +444,14 @@ impl Report {
             self.star_camera_difference
                 .as_ref()
                 .map(|s| {
+                    let model = s.two_state.as_ref().map_or(String::new(), |m| {
+                        format!(
+                            "; two-state {:.2}″ (angles only {:.2}″)",
+                            m.rms_arcsec, m.rms_angles_only_arcsec
+                        )
+                    });
                     format!(
-                        "{} [eq. 6: {:.2}″]",
+                        "{} [eq. 6: {:.2}″{model}]",
                         fmt_rms(&s.rms),
                         s.rms_forward_only_arcsec
                     )
