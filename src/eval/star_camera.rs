@@ -23,6 +23,46 @@
 //!    `σ_t² = σ_tF²·σ_(T−t)B² / (σ_tF² + σ_(T−t)B²)`; eq. 6, the paper's stand-in with the
 //!    forward curve for both, is kept beside it. The RMS is eq. 3 over the samples of the
 //!    selected throws, each at its own length.
+//!
+//! This is conventions §5's definition and stays the report's headline
+//! (`star_camera_difference.rms_arcsec`). Beside it the report gives the two-state
+//! figure of [`crate::eval::smoother`] (`star_camera_difference.two_state`): the same
+//! residuals, a model of angle and bias fitted to them, combined as `reconstruct`
+//! averages.
+//!
+//! **How far it is from the parent difference, and why** (6 h LD flights, seed 4,
+//! `--throw-tolerance 5`, 247 throws; decomposed with the truth by
+//! `examples/star_camera_diagnostic.rs`, never inside the method):
+//!
+//! | | white noise | full noise, `--calibrate` |
+//! |---|---|---|
+//! | parent difference (full-state average, the default) | 10.40″ | 11.48″ |
+//! | parent difference, `"combination": "angles"` | 10.40″ | 13.28″ |
+//! | eq. 4 on the *true* forward/backward curves | 10.95″ | 14.17″ |
+//! | this method (eq. 4 on the fitted curves) | 11.40″ | 16.55″ |
+//! | two-state model ([`crate::eval::smoother`]) | 11.29″ | 15.61″ |
+//!
+//! - The residuals are right: per bin their mean square matches the true prediction
+//!   error before the update to < 1 % (the σsc² subtracted is 2.25″² of ~800″²); none
+//!   rejected, one warm-up residual left out each way.
+//! - The passes are nearly independent per axis, |ρ(F, B)| < 0.2 at every t: eq. 4's
+//!   independence is not what fails, and no cancellation of anti-correlated errors
+//!   happens in the average (the per-throw rate error that would cause it would show as
+//!   ρ ≈ −0.5 mid-throw).
+//! - Eq. 4 is the error of a per-axis average of two independent angle errors; the
+//!   reconstruction averages the 3 × 3 angle covariance (cross-Dec and roll residuals are
+//!   correlated, ρ ≈ 0.56 at 40 s: a rate error about the scan axis moves both) and, by
+//!   default, the bias states too. Even fed the true curves, eq. 4 overstates the
+//!   average by 5 % (white noise: roll coupling) and 23 % (full noise: 7 % roll, 16 %
+//!   the bias states' information).
+//! - The growth law adds the rest: fitted where the residuals are (≈ 35–45 s, 80 s,
+//!   120 s), its random-walk-like shape overstates the true curve early in the throw
+//!   (full noise, Dec forward: 18.9″ vs 11.7″ at 5 s, 25.4″ vs 16.9″ at 10 s, right at
+//!   40 s), +4 % (white) and +17 % (full).
+//!
+//! So 10 % is reached on white noise (+9.6 %, two-state +8.5 %) and not on full noise
+//! (+44 %, two-state +36 %); the full-noise gap is mostly the reconstruction's use of
+//! correlations eq. 4 has no place for, not a fault in the residuals.
 
 use crate::eval::metrics::AxisRms;
 use crate::eval::throws::Throw;
