@@ -60,7 +60,8 @@
 //!   (full noise, Dec forward: 18.9″ vs 11.7″ at 5 s, 25.4″ vs 16.9″ at 10 s, right at
 //!   40 s), +4 % (white) and +17 % (full).
 //!
-//! So 10 % is reached on white noise (+9.6 %, two-state +8.5 %) and not on full noise
+//! So 10 % is reached on white noise only just (+9.6 %, two-state +8.5 %; seed 5:
+//! +10.1 % and +9.8 %), and not on full noise
 //! (+44 %, two-state +36 %); the full-noise gap is mostly the reconstruction's use of
 //! correlations eq. 4 has no place for, not a fault in the residuals.
 

@@ -922,7 +922,9 @@ fn six_hours_through_the_filter(preset: &str, extra: &[&str]) -> (f64, f64, f64)
 
 /// Issue #5 on the real filter, white noise: both star-camera figures within 10 % of
 /// the parent difference (seed 4, measured: parent 10.40″, eq. 4 11.40″, two-state
-/// 11.29″).
+/// 11.29″). The margin is thin and systematic (≈ +5 % the roll coupling eq. 4 cannot
+/// see, ≈ +4 % the growth law): seed 5 gives 10.54″, 11.60″ (+10.1 %) and 11.57″
+/// (+9.8 %), so another seed may fail this.
 #[test]
 #[ignore = "acceptance: 6 h white-noise flight through simulate, reconstruct, evaluate"]
 fn six_hours_white_noise_through_the_filter_star_camera_within_10_percent() {
