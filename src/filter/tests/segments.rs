@@ -243,3 +243,107 @@ fn speed_of_the_step() {
     let step_ns = start.elapsed().as_secs_f64() / steps as f64 * 1e9;
     eprintln!("Trig::new {trig_ns:.1} ns, step_increments {step_ns:.1} ns");
 }
+
+/// The filter alone on an in-memory flight (forward + backward + average), the benchmark
+/// of `tools/bench-filter`: `GYROSTAR_BENCH_HOURS` (default 1), `GYROSTAR_BENCH_STATES`
+/// (3 or 6, default 6), `GYROSTAR_BENCH_THREADS` (0: `reconstruct`, one thread; n ≥ 1:
+/// `reconstruct_segmented` on n threads; default 0). `GYROSTAR_BENCH_DUMP=FILE` writes the
+/// averaged (dec, roll, ra) of every sample; `GYROSTAR_BENCH_COMPARE=FILE` prints the
+/// largest difference from such a file, in arcsec (to check that a faster filter computes
+/// the same thing).
+#[test]
+#[ignore = "benchmark: tools/bench-filter"]
+fn bench_filter_alone() {
+    let env = |name: &str, default: f64| {
+        std::env::var(name)
+            .ok()
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(default)
+    };
+    let hours = env("GYROSTAR_BENCH_HOURS", 1.0);
+    let states = env("GYROSTAR_BENCH_STATES", 6.0) as usize;
+    let threads = env("GYROSTAR_BENCH_THREADS", 0.0) as usize;
+    let bias_model = if states == 3 {
+        BiasModel::None
+    } else {
+        BiasModel::RandomWalk {
+            sigma_rad_s_per_sqrt_s: arcsec_to_rad(0.01),
+        }
+    };
+    let sim = simulate(&Scenario {
+        duration_s: hours * 3600.0,
+        bias_rad_s: Vector3::new(20.0, -10.0, 5.0).map(arcsec_to_rad),
+        bias_model,
+        seed: 0x6_0003,
+        ..Scenario::default()
+    });
+    let config = FilterConfig::default();
+    let n = sim.gyro.len() as f64;
+    let start = Instant::now();
+    let cpu_start = thread_cpu_s();
+    let recon = if threads == 0 {
+        black_box_reconstruct(&sim, &config)
+    } else {
+        in_pool(threads, || {
+            reconstruct_segmented(&sim.inputs(), &config).expect("runs")
+        })
+    };
+    let wall_s = start.elapsed().as_secs_f64();
+    let cpu_s = thread_cpu_s() - cpu_start;
+    eprintln!(
+        "bench-filter: {hours} h, {states} states, {}: {} samples, {wall_s:.3} s wall, \
+         {:.0} samples/s, {:.3} µs/sample wall{}",
+        if threads == 0 {
+            "reconstruct (1 thread)".to_string()
+        } else {
+            format!("reconstruct_segmented on {threads} threads")
+        },
+        sim.gyro.len(),
+        n / wall_s,
+        wall_s / n * 1e6,
+        if threads == 0 {
+            format!(", {:.3} µs/sample CPU", cpu_s / n * 1e6)
+        } else {
+            String::new()
+        },
+    );
+    let angles: Vec<[f64; 3]> = recon
+        .averaged
+        .iter()
+        .map(|e| [e.attitude.dec_rad, e.attitude.roll_rad, e.attitude.ra_rad])
+        .collect();
+    if let Ok(path) = std::env::var("GYROSTAR_BENCH_DUMP") {
+        let bytes: Vec<u8> = angles.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+        std::fs::write(&path, bytes).expect("dump written");
+    }
+    if let Ok(path) = std::env::var("GYROSTAR_BENCH_COMPARE") {
+        let bytes = std::fs::read(&path).expect("dump read");
+        let other: Vec<f64> = bytes
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect();
+        assert_eq!(other.len(), angles.len() * 3, "not the same flight");
+        let mut worst = [0.0f64; 3];
+        for (new, old) in angles.iter().zip(other.chunks_exact(3)) {
+            for a in 0..3 {
+                let mut d = wrap_pi(new[a] - old[a]).abs();
+                if a == 2 {
+                    d *= new[0].cos();
+                }
+                worst[a] = worst[a].max(rad_to_arcsec(d));
+            }
+        }
+        eprintln!(
+            "bench-filter: largest difference from {path}: dec {:.2e}″, roll {:.2e}″, \
+             cross-dec {:.2e}″",
+            worst[0], worst[1], worst[2]
+        );
+    }
+}
+
+/// [`reconstruct`] in a function of its own, so that a profile can collect it alone
+/// (`valgrind --tool=callgrind --toggle-collect='*black_box_reconstruct*'`).
+#[inline(never)]
+fn black_box_reconstruct(sim: &Simulated, config: &FilterConfig) -> Reconstruction {
+    reconstruct(&sim.inputs(), config).expect("runs")
+}
