@@ -25,8 +25,6 @@ use crate::model::units::wrap_pi;
 /// Below this `|x|`, the series of [`sin_cos_small`], [`atan_series`] and the exponential
 /// are exact to rounding (next terms ≤ 1e-20 relative).
 const SMALL: f64 = 1e-2;
-/// Below this, shorter series of the step are exact to rounding (a step of 1e-3 rad is 5°/s).
-const TINY: f64 = 1e-3;
 
 /// Sines and cosines of dec and roll.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -69,31 +67,25 @@ impl Trig {
     }
 }
 
-/// `(sin x, cos x)`, by series when `|x| < 0.01`.
+/// `(sin x, cos x)`, by series when `|x| < 0.01` (multiplications by the reciprocal
+/// factorials, no division).
 #[inline]
 fn sin_cos_small(x: f64) -> (f64, f64) {
     if x.abs() < SMALL {
         let x2 = x * x;
-        let sin = x * (1.0 - x2 / 6.0 * (1.0 - x2 / 20.0 * (1.0 - x2 / 42.0)));
-        let cos = 1.0 - x2 / 2.0 * (1.0 - x2 / 12.0 * (1.0 - x2 / 30.0 * (1.0 - x2 / 56.0)));
+        let sin = x * (1.0 - x2 * (1.0 / 6.0 - x2 * (1.0 / 120.0 - x2 * (1.0 / 5040.0))));
+        let cos = 1.0 - x2 * (0.5 - x2 * (1.0 / 24.0 - x2 * (1.0 / 720.0 - x2 * (1.0 / 40320.0))));
         (sin, cos)
     } else {
         x.sin_cos()
     }
 }
 
-/// `atan(u)` by three terms of its series, for `|u| < 1e-3` (next term below 2e-22 relative).
-#[inline(always)]
-fn atan_tiny(u: f64) -> f64 {
-    let u2 = u * u;
-    u * (1.0 - u2 * (1.0 / 3.0 - 0.2 * u2))
-}
-
 /// `atan(u)` by its series, for `|u| < 0.01` (next term below 1e-20 relative).
 #[inline(always)]
 fn atan_series(u: f64) -> f64 {
     let u2 = u * u;
-    u * (1.0 - u2 * (1.0 / 3.0 - u2 * (1.0 / 5.0 - u2 * (1.0 / 7.0 - u2 / 9.0))))
+    u * (1.0 - u2 * (1.0 / 3.0 - u2 * (0.2 - u2 * (1.0 / 7.0 - u2 * (1.0 / 9.0)))))
 }
 
 /// The increments `[Δdec, Δroll, Δra]` (the filter's state order) of the exact step
@@ -144,16 +136,11 @@ fn increments_series(
     let p2 = cr * phi_z - sr * phi_x;
     let (q00, q11, q22) = (p0 * p0, p1 * p1, p2 * p2);
     let theta2 = q00 + q11 + q22;
-    // Rodrigues: G = I + a·K + b·(p·pᵀ − θ²·I), a = sin θ/θ, b = (1 − cos θ)/θ²; for
-    // θ < 1e-3 (every step at ≤ 5°/s) two terms of each series are exact to rounding.
-    let (a, b) = if theta2 < TINY * TINY {
-        (1.0 - theta2 / 6.0, 0.5 - theta2 / 24.0)
-    } else {
-        (
-            1.0 - theta2 / 6.0 * (1.0 - theta2 / 20.0 * (1.0 - theta2 / 42.0)),
-            0.5 * (1.0 - theta2 / 12.0 * (1.0 - theta2 / 30.0 * (1.0 - theta2 / 56.0))),
-        )
-    };
+    // Rodrigues: G = I + a·K + b·(p·pᵀ − θ²·I), a = sin θ/θ, b = (1 − cos θ)/θ², by
+    // their series (exact to rounding for θ < 0.01; no branch, so the lanes of a
+    // [`PointBatch`] vectorise).
+    let a = 1.0 - theta2 * (1.0 / 6.0 - theta2 * (1.0 / 120.0 - theta2 * (1.0 / 5040.0)));
+    let b = 0.5 - theta2 * (1.0 / 24.0 - theta2 * (1.0 / 720.0 - theta2 * (1.0 / 40320.0)));
     let (bp0, bp1) = (b * p0, b * p1);
     let g01 = bp0 * p1 - a * p2;
     let g11 = 1.0 - b * (q00 + q22);
@@ -174,12 +161,7 @@ fn increments_series(
     let inverse = 1.0 / (h11 * h22 * c0);
     let r = h01 * (h22 * c0) * inverse;
     let r2 = r * r;
-    let tiny = r2 < TINY * TINY;
-    let q = if tiny {
-        0.5 * h01 * r * (1.0 - 0.25 * r2)
-    } else {
-        0.5 * h01 * r * (1.0 - r2 * (0.25 - r2 * (0.125 - r2 * (5.0 / 64.0))))
-    };
+    let q = 0.5 * h01 * r * (1.0 - r2 * (0.25 - r2 * (0.125 - r2 * (5.0 / 64.0))));
     let sin_ddec = g21 - sd * q;
     let cos_ddec = c0 + q * cd;
     // sin/cos_ddec = (sin_ddec/c0)·c0/(c0 + q·cd) = (sin_ddec/c0)·(1 − ε + ε²), ε = q·cd/c0
@@ -197,17 +179,13 @@ fn increments_series(
         & (u_dec.abs() < SMALL)
         & (u_roll.abs() < SMALL)
         & (u_ra.abs() < SMALL);
-    let tiny = tiny & (u_dec.abs() < TINY) & (u_roll.abs() < TINY);
-    let increments = if tiny {
-        [atan_tiny(u_dec), atan_tiny(u_roll), atan_tiny(u_ra)]
-    } else {
-        [atan_series(u_dec), atan_series(u_roll), atan_series(u_ra)]
-    };
+    let increments = [atan_series(u_dec), atan_series(u_roll), atan_series(u_ra)];
     (increments, ok)
 }
 
-/// The most points one prediction steps: 2·6 + 1.
-pub const MAX_POINTS: usize = 13;
+/// The most points one prediction steps: 2·6 + 1, plus one lane so that the batch is a
+/// whole number of vector pairs.
+pub const MAX_POINTS: usize = 14;
 
 /// A batch of sigma points stepped together: one loop of independent lanes (the series
 /// path has no branch that depends on another lane), the general path afterwards for the
@@ -258,20 +236,11 @@ impl PointBatch {
     /// Steps every point ([`step_increments`]).
     #[inline]
     pub fn run(&mut self) {
-        for i in 0..self.len {
-            let (increments, ok) = increments_series(
-                self.sin_dec[i],
-                self.cos_dec[i],
-                self.sin_roll[i],
-                self.cos_roll[i],
-                self.phi[0][i],
-                self.phi[1][i],
-                self.phi[2][i],
-            );
-            for (column, increment) in self.increments.iter_mut().zip(increments) {
-                column[i] = increment;
-            }
-            self.ok[i] = ok;
+        // A loop of fixed length (the unused lanes hold a harmless point) vectorises.
+        if self.len <= 6 {
+            self.run_lanes::<6>();
+        } else {
+            self.run_lanes::<MAX_POINTS>();
         }
         for i in 0..self.len {
             if !self.ok[i] {
@@ -287,6 +256,26 @@ impl PointBatch {
                     column[i] = increment;
                 }
             }
+        }
+    }
+
+    /// The series path of the first `L` lanes.
+    #[inline(always)]
+    fn run_lanes<const L: usize>(&mut self) {
+        for i in 0..L {
+            let (increments, ok) = increments_series(
+                self.sin_dec[i],
+                self.cos_dec[i],
+                self.sin_roll[i],
+                self.cos_roll[i],
+                self.phi[0][i],
+                self.phi[1][i],
+                self.phi[2][i],
+            );
+            self.increments[0][i] = increments[0];
+            self.increments[1][i] = increments[1];
+            self.increments[2][i] = increments[2];
+            self.ok[i] = ok;
         }
     }
 

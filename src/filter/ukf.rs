@@ -169,9 +169,13 @@ impl<const N: usize> UkfState<N> {
     ) -> Result<(), NotPositiveDefinite> {
         let l = cholesky_lower(&self.p).ok_or(NotPositiveDefinite)?;
         let w = model.weights;
+        let spread = w.spread;
         let m_scaled = &model.camera_from_gyro_scaled;
         let trig = Trig::new(self.x[DEC], self.x[ROLL]);
         let rotation_vector = m_scaled * (reading_rad_s - self.bias()) * dt_s;
+        // A point's bias deviation δb = spread·L[3.., j] lowers the rate: φ = M·(g − b − δb)·dt,
+        // so its rotation deviation is Σᵣ (spread·dt·Mᵣ)·L[r, j].
+        let m_spread = m_scaled * (dt_s * spread);
         // The centre, then the ± points of each column, stepped as one batch.
         let mut batch = PointBatch::default();
         batch.push(&trig, &rotation_vector);
@@ -181,20 +185,18 @@ impl<const N: usize> UkfState<N> {
             if j >= 2 && N <= 3 {
                 continue;
             }
-            let u = l.column(j) * w.spread;
-            let mut bias_deviation = Vector3::zeros();
+            let mut rotation_deviation = Vector3::zeros();
             for r in 3.max(j)..N {
-                bias_deviation[r - 3] = u[r];
+                rotation_deviation += m_spread.column(r - 3) * l[(r, j)];
             }
-            // b + δb lowers the rate: φ = M·(g − b − δb)·dt.
-            let rotation_deviation = m_scaled * bias_deviation * dt_s;
             if j < 2 {
+                let (ddec, droll) = (l[(DEC, j)] * spread, l[(ROLL, j)] * spread);
                 batch.push(
-                    &trig.shifted(u[DEC], u[ROLL]),
+                    &trig.shifted(ddec, droll),
                     &(rotation_vector - rotation_deviation),
                 );
                 batch.push(
-                    &trig.shifted(-u[DEC], -u[ROLL]),
+                    &trig.shifted(-ddec, -droll),
                     &(rotation_vector + rotation_deviation),
                 );
             } else {
@@ -205,10 +207,12 @@ impl<const N: usize> UkfState<N> {
         batch.run();
         let centre = batch.increments(0);
 
-        // Angle deviations of the propagated points from the propagated centre.
-        let mut x_cross = SMatrix::<f64, N, 3>::zeros();
-        let mut mean_shift = Vector3::zeros();
-        let mut second_order = Matrix3::<f64>::zeros();
+        // Angle deviations of the propagated points from the propagated centre, summed:
+        // Σ L[r, j]·(e₊ⱼ − e₋ⱼ) (X before its factor w·spread), Σ (e₊ + e₋), and the
+        // lower triangle of Σ e·eᵀ.
+        let mut x_cross = [[0.0f64; 3]; N];
+        let mut mean_shift = [0.0f64; 3];
+        let mut second_order = [0.0f64; 6];
         let mut point = 1;
         for j in 0..N {
             if j >= 2 && N <= 3 {
@@ -218,32 +222,50 @@ impl<const N: usize> UkfState<N> {
             let e_minus = batch.increments(point + 1) - centre;
             point += 2;
             let difference = e_plus - e_minus;
-            mean_shift += e_plus + e_minus;
-            for a in 0..3 {
-                for r in j..N {
-                    x_cross[(r, a)] += l[(r, j)] * w.spread * difference[a];
+            for (r, row) in x_cross.iter_mut().enumerate().skip(j) {
+                let l_rj = l[(r, j)];
+                for a in 0..3 {
+                    row[a] += l_rj * difference[a];
                 }
             }
-            second_order += e_plus * e_plus.transpose() + e_minus * e_minus.transpose();
+            for a in 0..3 {
+                mean_shift[a] += e_plus[a] + e_minus[a];
+            }
+            let mut k = 0;
+            for a in 0..3 {
+                for b in 0..=a {
+                    second_order[k] += e_plus[a] * e_plus[b] + e_minus[a] * e_minus[b];
+                    k += 1;
+                }
+            }
         }
-        let mean_shift = mean_shift * w.other;
-        x_cross *= w.other;
+        let cross_scale = w.other * spread;
+        for shift in &mut mean_shift {
+            *shift *= w.other;
+        }
         let centre_weight = w.cov_centre - 1.0 - w.mean_centre;
-        let angle_change = second_order * w.other
-            + mean_shift * mean_shift.transpose() * centre_weight
-            + self.angle_noise(model, &trig, dt_s, dt_full_s);
+        let noise = self.angle_noise(model, &trig, dt_s, dt_full_s);
 
         // P' = P + X·Eᵀ + E·Xᵀ + (angle block terms) + Q_bias.
+        let mut k = 0;
         for a in 0..3 {
-            for b in 0..3 {
-                self.p[(a, b)] += x_cross[(a, b)] + x_cross[(b, a)] + angle_change[(a, b)];
-            }
-            for r in 3..N {
-                self.p[(r, a)] += x_cross[(r, a)];
-                self.p[(a, r)] = self.p[(r, a)];
+            for b in 0..=a {
+                let change = cross_scale * (x_cross[a][b] + x_cross[b][a])
+                    + second_order[k] * w.other
+                    + mean_shift[a] * mean_shift[b] * centre_weight
+                    + noise[(a, b)];
+                k += 1;
+                let value = self.p[(a, b)] + change;
+                self.p[(a, b)] = value;
+                self.p[(b, a)] = value;
             }
         }
-        for r in 3..N {
+        for (r, row) in x_cross.iter().enumerate().skip(3) {
+            for a in 0..3 {
+                let value = self.p[(r, a)] + cross_scale * row[a];
+                self.p[(r, a)] = value;
+                self.p[(a, r)] = value;
+            }
             self.p[(r, r)] += model.bias_var_per_s * dt_s;
         }
         self.x[DEC] += centre[0] + mean_shift[0];
@@ -262,8 +284,8 @@ impl<const N: usize> UkfState<N> {
         dt_full_s: f64,
     ) -> Matrix3<f64> {
         let (s_roll, c_roll) = (trig.sin_roll, trig.cos_roll);
-        let tan_dec = trig.sin_dec / trig.cos_dec;
         let sec_dec = 1.0 / trig.cos_dec;
+        let tan_dec = trig.sin_dec * sec_dec;
         #[rustfmt::skip]
         let t = Matrix3::new(
             c_roll,            0.0, s_roll,

@@ -313,7 +313,11 @@ fn bench_filter_alone() {
         .map(|e| [e.attitude.dec_rad, e.attitude.roll_rad, e.attitude.ra_rad])
         .collect();
     if let Ok(path) = std::env::var("GYROSTAR_BENCH_DUMP") {
-        let bytes: Vec<u8> = angles.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+        let bytes: Vec<u8> = angles
+            .iter()
+            .flatten()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
         std::fs::write(&path, bytes).expect("dump written");
     }
     if let Ok(path) = std::env::var("GYROSTAR_BENCH_COMPARE") {
