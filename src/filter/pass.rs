@@ -69,6 +69,31 @@ pub struct RunOutput {
     pub steps: usize,
 }
 
+/// One pass in progress: its state, the next solution, and what it has produced.
+struct PassState<const N: usize> {
+    state: Option<UkfState<N>>,
+    consecutive_rejections: u32,
+    /// Forward: the next solution to apply; backward: one past it.
+    next: usize,
+    /// Per solution of the run: the innovation (`None`: started the pass, or not reached).
+    innovations: Vec<Option<SkyInnovation>>,
+    rejections: Vec<Rejection>,
+    steps: usize,
+}
+
+impl<const N: usize> PassState<N> {
+    fn new(next: usize, fixes: usize) -> Self {
+        Self {
+            state: None,
+            consecutive_rejections: 0,
+            next,
+            innovations: vec![None; fixes],
+            rejections: Vec::new(),
+            steps: 0,
+        }
+    }
+}
+
 impl PassContext<'_> {
     /// The reading for the step `[t_k, t_k+1)` ([`lagged_reading`]).
     #[inline]
@@ -164,36 +189,32 @@ impl PassContext<'_> {
         Ok(())
     }
 
-    /// The forward pass over the samples `run` (inclusive range `a..=b` as `a..b+1`) with
-    /// the solutions `fixes`; the states are kept for the samples in `keep`.
-    fn forward<const N: usize>(
+    /// Steps the forward pass over the samples `samples` (ascending, within `run`): at each
+    /// sample the solutions at `t ≤ t_k` are applied, `at_sample` is given `F_k`, then the
+    /// pass predicts to the next sample (solutions strictly inside the step split it).
+    fn forward_over<const N: usize>(
         &self,
-        run: Range<usize>,
-        fixes: Range<usize>,
-        keep: Range<usize>,
-        out: &mut RunOutput,
-    ) -> Result<Vec<Option<UkfState<N>>>, FilterError> {
-        let mut states = Vec::with_capacity(keep.len());
-        let mut state: Option<UkfState<N>> = None;
-        let mut consecutive_rejections = 0u32;
-        let mut next = fixes.start;
+        pass: &mut PassState<N>,
+        run: &Range<usize>,
+        fixes: &Range<usize>,
+        samples: Range<usize>,
+        mut at_sample: impl FnMut(usize, &Option<UkfState<N>>) -> Result<(), FilterError>,
+    ) -> Result<(), FilterError> {
         let last = run.end - 1;
-        for k in run.clone() {
+        for k in samples {
             let t_k = self.gyro[k].t;
-            while next < fixes.end && self.fixes[next].t <= t_k {
+            while pass.next < fixes.end && self.fixes[pass.next].t <= t_k {
                 let innovation = self.apply_fix(
-                    &mut state,
-                    next,
+                    &mut pass.state,
+                    pass.next,
                     Pass::Forward,
-                    &mut out.rejections,
-                    &mut consecutive_rejections,
+                    &mut pass.rejections,
+                    &mut pass.consecutive_rejections,
                 )?;
-                out.fwd[next - fixes.start] = innovation;
-                next += 1;
+                pass.innovations[pass.next - fixes.start] = innovation;
+                pass.next += 1;
             }
-            if keep.contains(&k) {
-                states.push(state);
-            }
+            at_sample(k, &pass.state)?;
             if k == last {
                 break;
             }
@@ -201,75 +222,65 @@ impl PassContext<'_> {
             let dt_full_s = seconds_between(t_k, t_next);
             let reading = self.lagged_reading(k);
             let mut t_now = t_k;
-            while next < fixes.end && self.fixes[next].t < t_next {
-                let t_fix = self.fixes[next].t;
+            while pass.next < fixes.end && self.fixes[pass.next].t < t_next {
+                let t_fix = self.fixes[pass.next].t;
                 let dt_s = seconds_between(t_now, t_fix);
-                self.predict(&mut state, &reading, dt_s, dt_full_s, t_fix, &mut out.steps)?;
-                let innovation = self.apply_fix(
-                    &mut state,
-                    next,
-                    Pass::Forward,
-                    &mut out.rejections,
-                    &mut consecutive_rejections,
+                self.predict(
+                    &mut pass.state,
+                    &reading,
+                    dt_s,
+                    dt_full_s,
+                    t_fix,
+                    &mut pass.steps,
                 )?;
-                out.fwd[next - fixes.start] = innovation;
+                let innovation = self.apply_fix(
+                    &mut pass.state,
+                    pass.next,
+                    Pass::Forward,
+                    &mut pass.rejections,
+                    &mut pass.consecutive_rejections,
+                )?;
+                pass.innovations[pass.next - fixes.start] = innovation;
                 t_now = t_fix;
-                next += 1;
+                pass.next += 1;
             }
             let dt_s = seconds_between(t_now, t_next);
             self.predict(
-                &mut state,
+                &mut pass.state,
                 &reading,
                 dt_s,
                 dt_full_s,
                 t_next,
-                &mut out.steps,
+                &mut pass.steps,
             )?;
         }
-        Ok(states)
+        Ok(())
     }
 
-    /// Runs the forward pass, then the backward pass, combining at every sample of `keep`.
-    pub fn run<const N: usize>(
+    /// Steps the backward pass over the samples `samples` (descending, within `run`): at
+    /// each sample `at_sample` is given `B_k` (before the updates at `t_k`), then the
+    /// solutions at `t ≥ t_k` are applied and the pass predicts back to the previous sample.
+    fn backward_over<const N: usize>(
         &self,
-        run: Range<usize>,
-        fixes: Range<usize>,
-        keep: Range<usize>,
-    ) -> Result<RunOutput, FilterError> {
-        let every_sample = |interval: Option<u64>| match interval {
-            Some(0) => keep.len(),
-            _ => 0,
-        };
-        let mut out = RunOutput {
-            averaged: Vec::with_capacity(keep.len()),
-            forward: Vec::with_capacity(every_sample(self.pass_interval_ns)),
-            backward: Vec::with_capacity(every_sample(self.pass_interval_ns)),
-            fwd: vec![None; fixes.len()],
-            bwd: vec![None; fixes.len()],
-            ..RunOutput::default()
-        };
-        let forward_states =
-            self.forward::<N>(run.clone(), fixes.clone(), keep.clone(), &mut out)?;
-        let mut state: Option<UkfState<N>> = None;
-        let mut consecutive_rejections = 0u32;
-        let mut next = fixes.end;
-        for k in run.clone().rev() {
+        pass: &mut PassState<N>,
+        run: &Range<usize>,
+        fixes: &Range<usize>,
+        samples: impl Iterator<Item = usize>,
+        mut at_sample: impl FnMut(usize, &Option<UkfState<N>>) -> Result<(), FilterError>,
+    ) -> Result<(), FilterError> {
+        for k in samples {
             let t_k = self.gyro[k].t;
-            if keep.contains(&k) {
-                // B_k: before the updates at t_k.
-                let forward = forward_states[k - keep.start];
-                self.emit(k, forward.as_ref(), state.as_ref(), &mut out)?;
-            }
-            while next > fixes.start && self.fixes[next - 1].t >= t_k {
-                next -= 1;
+            at_sample(k, &pass.state)?;
+            while pass.next > fixes.start && self.fixes[pass.next - 1].t >= t_k {
+                pass.next -= 1;
                 let innovation = self.apply_fix(
-                    &mut state,
-                    next,
+                    &mut pass.state,
+                    pass.next,
                     Pass::Backward,
-                    &mut out.rejections,
-                    &mut consecutive_rejections,
+                    &mut pass.rejections,
+                    &mut pass.consecutive_rejections,
                 )?;
-                out.bwd[next - fixes.start] = innovation;
+                pass.innovations[pass.next - fixes.start] = innovation;
             }
             if k == run.start {
                 break;
@@ -278,39 +289,149 @@ impl PassContext<'_> {
             let dt_full_s = seconds_between(t_prev, t_k);
             let reading = -self.lagged_reading(k - 1);
             let mut t_now = t_k;
-            while next > fixes.start && self.fixes[next - 1].t > t_prev {
-                next -= 1;
-                let t_fix = self.fixes[next].t;
+            while pass.next > fixes.start && self.fixes[pass.next - 1].t > t_prev {
+                pass.next -= 1;
+                let t_fix = self.fixes[pass.next].t;
                 let dt_s = seconds_between(t_fix, t_now);
-                self.predict(&mut state, &reading, dt_s, dt_full_s, t_fix, &mut out.steps)?;
-                let innovation = self.apply_fix(
-                    &mut state,
-                    next,
-                    Pass::Backward,
-                    &mut out.rejections,
-                    &mut consecutive_rejections,
+                self.predict(
+                    &mut pass.state,
+                    &reading,
+                    dt_s,
+                    dt_full_s,
+                    t_fix,
+                    &mut pass.steps,
                 )?;
-                out.bwd[next - fixes.start] = innovation;
+                let innovation = self.apply_fix(
+                    &mut pass.state,
+                    pass.next,
+                    Pass::Backward,
+                    &mut pass.rejections,
+                    &mut pass.consecutive_rejections,
+                )?;
+                pass.innovations[pass.next - fixes.start] = innovation;
                 t_now = t_fix;
             }
             let dt_s = seconds_between(t_prev, t_now);
             self.predict(
-                &mut state,
+                &mut pass.state,
                 &reading,
                 dt_s,
                 dt_full_s,
                 t_prev,
-                &mut out.steps,
+                &mut pass.steps,
             )?;
         }
-        for list in [&mut out.averaged, &mut out.forward, &mut out.backward] {
-            list.reverse();
+        Ok(())
+    }
+
+    /// Runs the forward and the backward pass over the samples `run` (`a..b+1`) with the
+    /// solutions `fixes`, combining at every sample of `keep`.
+    ///
+    /// **Both passes at once.** `keep` is cut at its middle `mid`. First the forward pass
+    /// runs up to `mid` keeping `F_k`, while the backward pass runs down to `mid` keeping
+    /// `B_k`; then each carries on into the other's half and combines there with what the
+    /// other kept. The two halves of each phase run in parallel (`rayon::join`); every
+    /// pass does exactly the operations of one sequential pass, so the result does not
+    /// depend on the threads, and only half of each pass's states is ever kept.
+    pub fn run<const N: usize>(
+        &self,
+        run: Range<usize>,
+        fixes: Range<usize>,
+        keep: Range<usize>,
+    ) -> Result<RunOutput, FilterError> {
+        let mid = keep.start + keep.len() / 2;
+        let mut forward = PassState::<N>::new(fixes.start, fixes.len());
+        let mut backward = PassState::<N>::new(fixes.end, fixes.len());
+        // Phase 1: F_k for k in keep below mid, B_k for k in keep from mid up.
+        let mut forward_kept = Vec::with_capacity(mid - keep.start);
+        let mut backward_kept = Vec::with_capacity(keep.end - mid);
+        let (f, b) = rayon::join(
+            || {
+                self.forward_over(&mut forward, &run, &fixes, run.start..mid, |k, state| {
+                    if keep.contains(&k) {
+                        forward_kept.push(*state);
+                    }
+                    Ok(())
+                })
+            },
+            || {
+                self.backward_over(
+                    &mut backward,
+                    &run,
+                    &fixes,
+                    (mid..run.end).rev(),
+                    |k, state| {
+                        if keep.contains(&k) {
+                            backward_kept.push(*state);
+                        }
+                        Ok(())
+                    },
+                )
+            },
+        );
+        f?;
+        b?;
+        // Phase 2: each pass through the other's half, combining.
+        let every_sample = |interval: Option<u64>, len: usize| match interval {
+            Some(0) => len,
+            _ => 0,
+        };
+        let output = |len: usize| RunOutput {
+            averaged: Vec::with_capacity(len),
+            forward: Vec::with_capacity(every_sample(self.pass_interval_ns, len)),
+            backward: Vec::with_capacity(every_sample(self.pass_interval_ns, len)),
+            ..RunOutput::default()
+        };
+        let mut upper = output(keep.end - mid);
+        let mut lower = output(mid - keep.start);
+        let (f, b) = rayon::join(
+            || {
+                self.forward_over(&mut forward, &run, &fixes, mid..run.end, |k, state| {
+                    if keep.contains(&k) {
+                        let backward = backward_kept[keep.end - 1 - k];
+                        self.emit(k, state.as_ref(), backward.as_ref(), &mut upper)?;
+                    }
+                    Ok(())
+                })
+            },
+            || {
+                self.backward_over(
+                    &mut backward,
+                    &run,
+                    &fixes,
+                    (run.start..mid).rev(),
+                    |k, state| {
+                        if keep.contains(&k) {
+                            let forward = forward_kept[k - keep.start];
+                            self.emit(k, forward.as_ref(), state.as_ref(), &mut lower)?;
+                        }
+                        Ok(())
+                    },
+                )
+            },
+        );
+        f?;
+        b?;
+        // The lower half was emitted backwards.
+        fn joined<T>(mut lower: Vec<T>, upper: Vec<T>) -> Vec<T> {
+            lower.reverse();
+            lower.extend(upper);
+            lower
         }
-        out.bias_forward.reverse();
-        out.bias_backward.reverse();
-        out.rejections
-            .sort_by_key(|r| (r.t, r.pass == Pass::Backward));
-        Ok(out)
+        let mut rejections = forward.rejections;
+        rejections.extend(backward.rejections);
+        rejections.sort_by_key(|r| (r.t, r.pass == Pass::Backward));
+        Ok(RunOutput {
+            averaged: joined(lower.averaged, upper.averaged),
+            forward: joined(lower.forward, upper.forward),
+            backward: joined(lower.backward, upper.backward),
+            bias_forward: joined(lower.bias_forward, upper.bias_forward),
+            bias_backward: joined(lower.bias_backward, upper.bias_backward),
+            fwd: forward.innovations,
+            bwd: backward.innovations,
+            rejections,
+            steps: forward.steps + backward.steps,
+        })
     }
 
     /// The outputs at sample `k` from `F_k` and the backward state (bias sign as run).

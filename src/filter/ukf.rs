@@ -353,3 +353,231 @@ impl<const N: usize> UkfState<N> {
         Ok(innovation)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::filter::step::step_increments_general;
+    use nalgebra::{Rotation3, SMatrix};
+
+    /// splitmix64 mapped to [lo, hi).
+    struct TestRng(u64);
+
+    impl TestRng {
+        fn range(&mut self, lo: f64, hi: f64) -> f64 {
+            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+            z ^= z >> 31;
+            lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
+        }
+
+        fn log_range(&mut self, lo: f64, hi: f64) -> f64 {
+            (self.range(lo.ln(), hi.ln())).exp()
+        }
+    }
+
+    /// The plain unscented prediction, with nothing of [`UkfState::predict`]'s structure:
+    /// all `2N + 1` points `x ± √(N+λ)·Lⱼ` as full states (nalgebra's Cholesky), each
+    /// stepped by the rotation matrices ([`step_increments_general`]) with its own bias,
+    /// the weighted mean, and the weighted covariance about it (angles relative to the
+    /// propagated centre, wrapped), plus `Q`.
+    fn reference_predict<const N: usize>(
+        state: &UkfState<N>,
+        model: &StepModel,
+        reading: &Vector3<f64>,
+        dt_s: f64,
+        dt_full_s: f64,
+    ) -> UkfState<N> {
+        let w = model.weights;
+        let l = state.p.cholesky().expect("positive definite").l();
+        let mut points = vec![state.x];
+        for j in 0..N {
+            points.push(state.x + l.column(j) * w.spread);
+            points.push(state.x - l.column(j) * w.spread);
+        }
+        let propagated: Vec<SVector<f64, N>> = points
+            .iter()
+            .map(|x| {
+                let mut bias = Vector3::zeros();
+                for r in 3..N {
+                    bias[r - 3] = x[r];
+                }
+                let phi = model.camera_from_gyro_scaled * (reading - bias) * dt_s;
+                let step = step_increments_general(&Trig::new(x[DEC], x[ROLL]), &phi);
+                let mut y = *x;
+                for a in 0..3 {
+                    y[a] += step[a];
+                }
+                y
+            })
+            .collect();
+        let centre = propagated[0];
+        let deviation = |y: &SVector<f64, N>| {
+            let mut d = y - centre;
+            d[ROLL] = wrap_pi(d[ROLL]);
+            d[RA] = wrap_pi(d[RA]);
+            d
+        };
+        let weight = |i: usize, mean: bool| match (i, mean) {
+            (0, true) => w.mean_centre,
+            (0, false) => w.cov_centre,
+            _ => w.other,
+        };
+        let mut mean_deviation = SVector::<f64, N>::zeros();
+        for (i, y) in propagated.iter().enumerate() {
+            mean_deviation += deviation(y) * weight(i, true);
+        }
+        let mut p = SMatrix::<f64, N, N>::zeros();
+        for (i, y) in propagated.iter().enumerate() {
+            let d = deviation(y) - mean_deviation;
+            p += d * d.transpose() * weight(i, false);
+        }
+        // Q: eq. 1's matrix at the start, and the bias random walk.
+        let (s_dec, c_dec) = state.x[DEC].sin_cos();
+        let (s_roll, c_roll) = state.x[ROLL].sin_cos();
+        #[rustfmt::skip]
+        let t = Matrix3::new(
+            c_roll, 0.0, s_roll,
+            s_roll * s_dec / c_dec, 1.0, -c_roll * s_dec / c_dec,
+            -s_roll / c_dec, 0.0, c_roll / c_dec,
+        );
+        let cov = if dt_full_s > model.gap_limit_s {
+            model.rate_noise_cov_gap
+        } else {
+            model.rate_noise_cov
+        };
+        let q = t * cov * t.transpose() * (dt_full_s * dt_s);
+        for a in 0..3 {
+            for b in 0..3 {
+                p[(a, b)] += q[(a, b)];
+            }
+        }
+        for r in 3..N {
+            p[(r, r)] += model.bias_var_per_s * dt_s;
+        }
+        let mut x = centre + mean_deviation;
+        x[ROLL] = wrap_pi(x[ROLL]);
+        x[RA] = wrap_two_pi(x[RA]);
+        UkfState { x, p }
+    }
+
+    /// A random filter state: angles anywhere but near the poles, σ's from well converged
+    /// to lost (up to 0.3° and 0.03°/s), random correlations.
+    fn random_state<const N: usize>(rng: &mut TestRng) -> UkfState<N> {
+        let mut x = SVector::<f64, N>::zeros();
+        x[DEC] = rng.range(-1.4, 1.4);
+        x[ROLL] = rng.range(-std::f64::consts::PI, std::f64::consts::PI);
+        x[RA] = rng.range(0.0, std::f64::consts::TAU);
+        let mut scale = SVector::<f64, N>::zeros();
+        for r in 0..N {
+            if r < 3 {
+                scale[r] = rng.log_range(1e-7, 5e-3);
+            } else {
+                x[r] = rng.range(-1e-3, 1e-3);
+                scale[r] = rng.log_range(1e-9, 5e-4);
+            }
+        }
+        // A correlation matrix from a random factor, scaled.
+        let a = SMatrix::<f64, N, N>::from_fn(|_, _| rng.range(-1.0, 1.0));
+        let c = a * a.transpose() + SMatrix::<f64, N, N>::identity() * 0.05;
+        let d = c.diagonal().map(|v| 1.0 / v.sqrt());
+        let p = SMatrix::<f64, N, N>::from_fn(|i, j| c[(i, j)] * d[i] * d[j] * scale[i] * scale[j]);
+        UkfState { x, p }
+    }
+
+    fn step_model(n: usize, rng: &mut TestRng, alpha: f64) -> StepModel {
+        let angles = Vector3::new(
+            rng.range(-0.3, 0.3),
+            rng.range(-0.3, 0.3),
+            rng.range(-0.3, 0.3),
+        );
+        let m = Rotation3::from_scaled_axis(angles).into_inner()
+            * Matrix3::from_diagonal(&Vector3::new(1.003, 0.998, 1.0015));
+        let model = GyroModel {
+            camera_from_gyro_scaled: m,
+            readout_lag_s: 0.0,
+            white_noise_rad_s: Vector3::new(2e-4, 1.5e-4, 3e-4),
+            bias_model: if n == 3 {
+                BiasModel::None
+            } else {
+                BiasModel::RandomWalk {
+                    sigma_rad_s_per_sqrt_s: 5e-8,
+                }
+            },
+        };
+        let config = FilterConfig {
+            sigma_alpha: alpha,
+            ..FilterConfig::default()
+        };
+        StepModel::new(&model, &config, n)
+    }
+
+    fn check<const N: usize>(seed: u64) {
+        let mut rng = TestRng(seed);
+        for case in 0..3000 {
+            let alpha = if case % 3 == 2 { 0.5 } else { 1.0 };
+            let model = step_model(N, &mut rng, alpha);
+            let state = random_state::<N>(&mut rng);
+            // Rates up to 2°/s, steps from one sample to a long gap (the general path).
+            let rate = rng.log_range(1e-5, 0.035);
+            let reading = Vector3::new(
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+            ) * rate;
+            let dt_full_s = if case % 10 == 9 {
+                rng.range(0.5, 3.0)
+            } else {
+                1.0 / 100.16
+            };
+            let dt_s = if case % 4 == 3 {
+                dt_full_s * rng.range(0.0, 1.0)
+            } else {
+                dt_full_s
+            };
+            let mut fast = state;
+            fast.predict(&model, &reading, dt_s, dt_full_s)
+                .expect("positive definite");
+            let want = reference_predict(&state, &model, &reading, dt_s, dt_full_s);
+            for a in 0..N {
+                let difference = if a == ROLL || a == RA {
+                    wrap_pi(fast.x[a] - want.x[a])
+                } else {
+                    fast.x[a] - want.x[a]
+                };
+                // The reference rounds whole angles (~1e-16 of 2π) in every point.
+                let tol = 1e-14 + 1e-9 * want.p[(a, a)].sqrt();
+                assert!(
+                    difference.abs() < tol,
+                    "case {case}: x[{a}] {} vs {} ({difference:e})",
+                    fast.x[a],
+                    want.x[a]
+                );
+            }
+            for a in 0..N {
+                for b in 0..N {
+                    let scale = (want.p[(a, a)] * want.p[(b, b)]).sqrt();
+                    let difference = fast.p[(a, b)] - want.p[(a, b)];
+                    assert!(
+                        difference.abs() < 1e-8 * scale + 1e-28,
+                        "case {case}: P[{a},{b}] {:e} vs {:e} ({:e} of the σ's)",
+                        fast.p[(a, b)],
+                        want.p[(a, b)],
+                        difference / scale
+                    );
+                }
+            }
+        }
+    }
+
+    /// The optimised prediction (lower-triangular factor, the points of columns ≥ 2
+    /// sharing the centre's trigonometry, series step in vector lanes, covariance as `P`
+    /// plus its change) against the plain unscented transform, on random states.
+    #[test]
+    fn prediction_matches_the_plain_unscented_transform() {
+        check::<6>(0x0b5e_0006);
+        check::<3>(0x0b5e_0003);
+    }
+}

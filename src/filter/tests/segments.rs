@@ -36,12 +36,61 @@ fn thread_cpu_s() -> f64 {
     (ticks(11) + ticks(12)) / 100.0
 }
 
+/// [`in_pool`], and the CPU time of the pool thread that ran `f` (of all the work when
+/// `threads` is 1).
+fn in_pool_timed(
+    threads: usize,
+    f: impl FnOnce() -> Reconstruction + Send,
+) -> (Reconstruction, f64) {
+    in_pool_any(threads, || {
+        let start = thread_cpu_s();
+        let result = f();
+        (result, thread_cpu_s() - start)
+    })
+}
+
+fn in_pool_any<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool")
+        .install(f)
+}
+
 fn in_pool(threads: usize, f: impl FnOnce() -> Reconstruction + Send) -> Reconstruction {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .expect("thread pool")
         .install(f)
+}
+
+/// `reconstruct` runs its forward and backward passes in parallel: the same result on one
+/// thread and on two, to the bit.
+#[test]
+fn passes_in_parallel_do_not_change_the_result() {
+    let sim = simulate(&Scenario {
+        duration_s: 900.0,
+        bias_rad_s: Vector3::new(20.0, -10.0, 5.0).map(arcsec_to_rad),
+        bias_model: BiasModel::RandomWalk {
+            sigma_rad_s_per_sqrt_s: arcsec_to_rad(0.01),
+        },
+        fix_interval_s: 30.0,
+        seed: 0x6_0004,
+        ..Scenario::default()
+    });
+    let config = FilterConfig {
+        pass_output_interval_s: Some(0.0),
+        bias_output_interval_s: Some(0.0),
+        ..FilterConfig::default()
+    };
+    let one = in_pool(1, || reconstruct(&sim.inputs(), &config).expect("runs"));
+    let two = in_pool(2, || reconstruct(&sim.inputs(), &config).expect("runs"));
+    assert!(!one.averaged.is_empty() && !one.residuals.is_empty());
+    assert!(one.averaged == two.averaged && one.residuals == two.residuals);
+    assert!(one.forward == two.forward && one.backward == two.backward);
+    assert!(one.bias_forward == two.bias_forward && one.bias_backward == two.bias_backward);
+    assert!(one.rejections == two.rejections && one.stats == two.stats);
 }
 
 #[test]
@@ -131,9 +180,9 @@ fn speed() {
             ..FilterConfig::default()
         };
         let start = Instant::now();
-        let cpu_start = thread_cpu_s();
-        let sequential = reconstruct(&sim.inputs(), &config).expect("runs");
-        let sequential_cpu_s = thread_cpu_s() - cpu_start;
+        // One thread: `reconstruct` runs its two passes in parallel when it can.
+        let (sequential, sequential_cpu_s) =
+            in_pool_timed(1, || reconstruct(&sim.inputs(), &config).expect("runs"));
         let sequential_s = start.elapsed().as_secs_f64();
         let start = Instant::now();
         let segmented = reconstruct_segmented(&sim.inputs(), &config).expect("runs");
@@ -246,11 +295,11 @@ fn speed_of_the_step() {
 
 /// The filter alone on an in-memory flight (forward + backward + average), the benchmark
 /// of `tools/bench-filter`: `GYROSTAR_BENCH_HOURS` (default 1), `GYROSTAR_BENCH_STATES`
-/// (3 or 6, default 6), `GYROSTAR_BENCH_THREADS` (0: `reconstruct`, one thread; n ≥ 1:
-/// `reconstruct_segmented` on n threads; default 0). `GYROSTAR_BENCH_DUMP=FILE` writes the
-/// averaged (dec, roll, ra) of every sample; `GYROSTAR_BENCH_COMPARE=FILE` prints the
-/// largest difference from such a file, in arcsec (to check that a faster filter computes
-/// the same thing).
+/// (3 or 6, default 6), `GYROSTAR_BENCH_THREADS` (default 1), `GYROSTAR_BENCH_SINGLE=1` to
+/// run `reconstruct` (the whole flight as one segment) instead of `reconstruct_segmented`.
+/// `GYROSTAR_BENCH_DUMP=FILE` writes the averaged (dec, roll, ra) of every sample;
+/// `GYROSTAR_BENCH_COMPARE=FILE` prints the largest difference from such a file, in
+/// arcsec (to check that a faster filter computes the same thing).
 #[test]
 #[ignore = "benchmark: tools/bench-filter"]
 fn bench_filter_alone() {
@@ -262,7 +311,8 @@ fn bench_filter_alone() {
     };
     let hours = env("GYROSTAR_BENCH_HOURS", 1.0);
     let states = env("GYROSTAR_BENCH_STATES", 6.0) as usize;
-    let threads = env("GYROSTAR_BENCH_THREADS", 0.0) as usize;
+    let threads = env("GYROSTAR_BENCH_THREADS", 1.0) as usize;
+    let single = env("GYROSTAR_BENCH_SINGLE", 0.0) != 0.0;
     let bias_model = if states == 3 {
         BiasModel::None
     } else {
@@ -280,28 +330,26 @@ fn bench_filter_alone() {
     let config = FilterConfig::default();
     let n = sim.gyro.len() as f64;
     let start = Instant::now();
-    let cpu_start = thread_cpu_s();
-    let recon = if threads == 0 {
-        black_box_reconstruct(&sim, &config)
-    } else {
-        in_pool(threads, || {
-            reconstruct_segmented(&sim.inputs(), &config).expect("runs")
-        })
-    };
-    let wall_s = start.elapsed().as_secs_f64();
-    let cpu_s = thread_cpu_s() - cpu_start;
-    eprintln!(
-        "bench-filter: {hours} h, {states} states, {}: {} samples, {wall_s:.3} s wall, \
-         {:.0} samples/s, {:.3} µs/sample wall{}",
-        if threads == 0 {
-            "reconstruct (1 thread)".to_string()
+    let (recon, cpu_s) = in_pool_timed(threads, || {
+        if single {
+            black_box_reconstruct(&sim, &config)
         } else {
-            format!("reconstruct_segmented on {threads} threads")
+            reconstruct_segmented(&sim.inputs(), &config).expect("runs")
+        }
+    });
+    let wall_s = start.elapsed().as_secs_f64();
+    eprintln!(
+        "bench-filter: {hours} h, {states} states, {} on {threads} thread(s): {} samples, \
+         {wall_s:.3} s wall, {:.0} samples/s, {:.3} µs/sample wall{}",
+        if single {
+            "reconstruct"
+        } else {
+            "reconstruct_segmented"
         },
         sim.gyro.len(),
         n / wall_s,
         wall_s / n * 1e6,
-        if threads == 0 {
+        if threads == 1 {
             format!(", {:.3} µs/sample CPU", cpu_s / n * 1e6)
         } else {
             String::new()
