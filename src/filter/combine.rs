@@ -15,7 +15,7 @@
 
 use nalgebra::{SMatrix, SVector, Vector3};
 
-use super::sigma_points::{cholesky_lower, solve_lower_in_place};
+use super::sigma_points::cholesky_lower;
 use super::ukf::{RA, ROLL};
 use crate::model::units::{wrap_pi, wrap_two_pi};
 
@@ -31,13 +31,27 @@ pub fn combine<const M: usize>(
     p_b: &SMatrix<f64, M, M>,
 ) -> Option<(Vector3<f64>, Vector3<f64>)> {
     let l = cholesky_lower(&(p_f + p_b))?;
+    // Four solves share the reciprocals of L's diagonal.
+    let mut inverse_diagonal = [0.0; M];
+    for (i, inverse) in inverse_diagonal.iter_mut().enumerate() {
+        *inverse = 1.0 / l[(i, i)];
+    }
+    let solve = |b: &mut [f64; M]| {
+        for i in 0..M {
+            let mut sum = b[i];
+            for k in 0..i {
+                sum -= l[(i, k)] * b[k];
+            }
+            b[i] = sum * inverse_diagonal[i];
+        }
+    };
     // W = L⁻¹·P_F for the angle columns; then (P_F·S⁻¹·P_F)ₐₐ = |Wₐ|².
     let mut w = [[0.0; M]; 3];
     for (c, column) in w.iter_mut().enumerate() {
         for r in 0..M {
             column[r] = p_f[(r, c)];
         }
-        solve_lower_in_place(&l, column);
+        solve(column);
     }
     let mut d = [0.0; M];
     for r in 0..M {
@@ -45,7 +59,7 @@ pub fn combine<const M: usize>(
     }
     d[ROLL] = wrap_pi(d[ROLL]);
     d[RA] = wrap_pi(d[RA]);
-    solve_lower_in_place(&l, &mut d);
+    solve(&mut d);
     let mut x = Vector3::new(x_f[0], x_f[1], x_f[2]);
     let mut variance = Vector3::zeros();
     for (c, column) in w.iter().enumerate() {

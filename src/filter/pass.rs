@@ -106,9 +106,13 @@ impl PassContext<'_> {
             None => false,
             Some(0) => true,
             Some(interval) => {
-                let origin = self.gyro[0].t;
-                let bucket = |j: usize| (self.gyro[j].t.as_nanos() - origin.as_nanos()) / interval;
-                k == 0 || bucket(k) != bucket(k - 1)
+                // Sample k starts a new bucket of `interval` from the first sample: with
+                // times increasing, one division (the end of the previous sample's bucket).
+                let origin = self.gyro[0].t.as_nanos();
+                k == 0 || {
+                    let previous = self.gyro[k - 1].t.as_nanos() - origin;
+                    self.gyro[k].t.as_nanos() - origin >= (previous / interval + 1) * interval
+                }
             }
         }
     }
