@@ -261,8 +261,8 @@ impl<const N: usize> UkfState<N> {
             }
         }
         for (r, row) in x_cross.iter().enumerate().skip(3) {
-            for a in 0..3 {
-                let value = self.p[(r, a)] + cross_scale * row[a];
+            for (a, cross) in row.iter().enumerate() {
+                let value = self.p[(r, a)] + cross_scale * cross;
                 self.p[(r, a)] = value;
                 self.p[(a, r)] = value;
             }
