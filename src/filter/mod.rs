@@ -21,9 +21,12 @@
 //! solutions at `t > t_k` ([`pass`]).
 //!
 //! **Speed** (2-core Xeon at 2.6 GHz, baseline x86-64 build, CPU time of one thread,
-//! forward + backward + average per gyro sample): ~0.75 µs with 3 states, ~1.6 µs with 6;
-//! most of it is the 7 or 13 exact sigma-point steps. `filter::tests::segments::speed`
-//! (ignored) measures it.
+//! forward + backward + average per gyro sample): ~0.6 µs with 3 states, ~1.2 µs with 6
+//! (callgrind: ~5.0 k and ~11.1 k instructions per sample, of which each prediction step
+//! is ~2.0 k and ~4.7 k); the 7 or 13 exact sigma-point steps run as vector lanes
+//! ([`step::PointBatch`]). The forward and backward passes of a run go in parallel
+//! ([`pass`]), segments too. `tools/bench-filter` and the ignored
+//! `filter::tests::segments::{bench_filter_alone, speed_of_the_parts}` measure it.
 
 pub mod combine;
 pub mod config;
