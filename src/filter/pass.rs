@@ -1,5 +1,5 @@
-//! One run of gyro data (no hard gap inside): the forward pass, then the backward pass
-//! combined with it sample by sample.
+//! One run of gyro data (no hard gap inside): the forward and the backward pass, run at
+//! the same time from either end ([`PassContext::run`]), combined sample by sample.
 //!
 //! **Timeline and double counting.** At gyro sample `k`:
 //! - the forward estimate `F_k` is taken *after* the updates with every solution at
