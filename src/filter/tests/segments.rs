@@ -36,12 +36,61 @@ fn thread_cpu_s() -> f64 {
     (ticks(11) + ticks(12)) / 100.0
 }
 
+/// [`in_pool`], and the CPU time of the pool thread that ran `f` (of all the work when
+/// `threads` is 1).
+fn in_pool_timed(
+    threads: usize,
+    f: impl FnOnce() -> Reconstruction + Send,
+) -> (Reconstruction, f64) {
+    in_pool_any(threads, || {
+        let start = thread_cpu_s();
+        let result = f();
+        (result, thread_cpu_s() - start)
+    })
+}
+
+fn in_pool_any<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool")
+        .install(f)
+}
+
 fn in_pool(threads: usize, f: impl FnOnce() -> Reconstruction + Send) -> Reconstruction {
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
         .expect("thread pool")
         .install(f)
+}
+
+/// `reconstruct` runs its forward and backward passes in parallel: the same result on one
+/// thread and on two, to the bit.
+#[test]
+fn passes_in_parallel_do_not_change_the_result() {
+    let sim = simulate(&Scenario {
+        duration_s: 900.0,
+        bias_rad_s: Vector3::new(20.0, -10.0, 5.0).map(arcsec_to_rad),
+        bias_model: BiasModel::RandomWalk {
+            sigma_rad_s_per_sqrt_s: arcsec_to_rad(0.01),
+        },
+        fix_interval_s: 30.0,
+        seed: 0x6_0004,
+        ..Scenario::default()
+    });
+    let config = FilterConfig {
+        pass_output_interval_s: Some(0.0),
+        bias_output_interval_s: Some(0.0),
+        ..FilterConfig::default()
+    };
+    let one = in_pool(1, || reconstruct(&sim.inputs(), &config).expect("runs"));
+    let two = in_pool(2, || reconstruct(&sim.inputs(), &config).expect("runs"));
+    assert!(!one.averaged.is_empty() && !one.residuals.is_empty());
+    assert!(one.averaged == two.averaged && one.residuals == two.residuals);
+    assert!(one.forward == two.forward && one.backward == two.backward);
+    assert!(one.bias_forward == two.bias_forward && one.bias_backward == two.bias_backward);
+    assert!(one.rejections == two.rejections && one.stats == two.stats);
 }
 
 #[test]
@@ -131,9 +180,9 @@ fn speed() {
             ..FilterConfig::default()
         };
         let start = Instant::now();
-        let cpu_start = thread_cpu_s();
-        let sequential = reconstruct(&sim.inputs(), &config).expect("runs");
-        let sequential_cpu_s = thread_cpu_s() - cpu_start;
+        // One thread: `reconstruct` runs its two passes in parallel when it can.
+        let (sequential, sequential_cpu_s) =
+            in_pool_timed(1, || reconstruct(&sim.inputs(), &config).expect("runs"));
         let sequential_s = start.elapsed().as_secs_f64();
         let start = Instant::now();
         let segmented = reconstruct_segmented(&sim.inputs(), &config).expect("runs");
@@ -242,4 +291,111 @@ fn speed_of_the_step() {
     black_box(acc);
     let step_ns = start.elapsed().as_secs_f64() / steps as f64 * 1e9;
     eprintln!("Trig::new {trig_ns:.1} ns, step_increments {step_ns:.1} ns");
+}
+
+/// The filter alone on an in-memory flight (forward + backward + average), the benchmark
+/// of `tools/bench-filter`: `GYROSTAR_BENCH_HOURS` (default 1), `GYROSTAR_BENCH_STATES`
+/// (3 or 6, default 6), `GYROSTAR_BENCH_THREADS` (default 1), `GYROSTAR_BENCH_SINGLE=1` to
+/// run `reconstruct` (the whole flight as one segment) instead of `reconstruct_segmented`.
+/// `GYROSTAR_BENCH_DUMP=FILE` writes the averaged (dec, roll, ra) of every sample;
+/// `GYROSTAR_BENCH_COMPARE=FILE` prints the largest difference from such a file, in
+/// arcsec (to check that a faster filter computes the same thing).
+#[test]
+#[ignore = "benchmark: tools/bench-filter"]
+fn bench_filter_alone() {
+    let env = |name: &str, default: f64| {
+        std::env::var(name)
+            .ok()
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(default)
+    };
+    let hours = env("GYROSTAR_BENCH_HOURS", 1.0);
+    let states = env("GYROSTAR_BENCH_STATES", 6.0) as usize;
+    let threads = env("GYROSTAR_BENCH_THREADS", 1.0) as usize;
+    let single = env("GYROSTAR_BENCH_SINGLE", 0.0) != 0.0;
+    let bias_model = if states == 3 {
+        BiasModel::None
+    } else {
+        BiasModel::RandomWalk {
+            sigma_rad_s_per_sqrt_s: arcsec_to_rad(0.01),
+        }
+    };
+    let sim = simulate(&Scenario {
+        duration_s: hours * 3600.0,
+        bias_rad_s: Vector3::new(20.0, -10.0, 5.0).map(arcsec_to_rad),
+        bias_model,
+        seed: 0x6_0003,
+        ..Scenario::default()
+    });
+    let config = FilterConfig::default();
+    let n = sim.gyro.len() as f64;
+    let start = Instant::now();
+    let (recon, cpu_s) = in_pool_timed(threads, || {
+        if single {
+            black_box_reconstruct(&sim, &config)
+        } else {
+            reconstruct_segmented(&sim.inputs(), &config).expect("runs")
+        }
+    });
+    let wall_s = start.elapsed().as_secs_f64();
+    eprintln!(
+        "bench-filter: {hours} h, {states} states, {} on {threads} thread(s): {} samples, \
+         {wall_s:.3} s wall, {:.0} samples/s, {:.3} µs/sample wall{}",
+        if single {
+            "reconstruct"
+        } else {
+            "reconstruct_segmented"
+        },
+        sim.gyro.len(),
+        n / wall_s,
+        wall_s / n * 1e6,
+        if threads == 1 {
+            format!(", {:.3} µs/sample CPU", cpu_s / n * 1e6)
+        } else {
+            String::new()
+        },
+    );
+    let angles: Vec<[f64; 3]> = recon
+        .averaged
+        .iter()
+        .map(|e| [e.attitude.dec_rad, e.attitude.roll_rad, e.attitude.ra_rad])
+        .collect();
+    if let Ok(path) = std::env::var("GYROSTAR_BENCH_DUMP") {
+        let bytes: Vec<u8> = angles
+            .iter()
+            .flatten()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        std::fs::write(&path, bytes).expect("dump written");
+    }
+    if let Ok(path) = std::env::var("GYROSTAR_BENCH_COMPARE") {
+        let bytes = std::fs::read(&path).expect("dump read");
+        let other: Vec<f64> = bytes
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect();
+        assert_eq!(other.len(), angles.len() * 3, "not the same flight");
+        let mut worst = [0.0f64; 3];
+        for (new, old) in angles.iter().zip(other.chunks_exact(3)) {
+            for a in 0..3 {
+                let mut d = wrap_pi(new[a] - old[a]).abs();
+                if a == 2 {
+                    d *= new[0].cos();
+                }
+                worst[a] = worst[a].max(rad_to_arcsec(d));
+            }
+        }
+        eprintln!(
+            "bench-filter: largest difference from {path}: dec {:.2e}″, roll {:.2e}″, \
+             cross-dec {:.2e}″",
+            worst[0], worst[1], worst[2]
+        );
+    }
+}
+
+/// [`reconstruct`] in a function of its own, so that a profile can collect it alone
+/// (`valgrind --tool=callgrind --toggle-collect='*black_box_reconstruct*'`).
+#[inline(never)]
+fn black_box_reconstruct(sim: &Simulated, config: &FilterConfig) -> Reconstruction {
+    reconstruct(&sim.inputs(), config).expect("runs")
 }
