@@ -28,6 +28,7 @@ use crate::io::messages::{
     GyroRatesMsg, ResidualMsg, StarCameraSolutionMsg,
 };
 use crate::io::metadata::{self, Record, format_array, format_f64, gyro_box_key};
+use crate::io::reader::decode;
 use crate::io::topics::{self, GyroBoxId};
 use crate::io::writer::{Channel, WriterOptions};
 use crate::io::{LogFile, LogWriter, Provenance};
@@ -258,13 +259,60 @@ pub fn read_fixes_within(
     camera: CameraChoice,
     range: Option<(Timestamp, Timestamp)>,
 ) -> Result<Vec<CameraFix>> {
+    let sources = camera_sources(log, instrument, config, camera)?;
+    let mut fixes = Vec::new();
+    for source in &sources {
+        for s in log.read_topic::<StarCameraSolutionMsg>(&source.topic, range)? {
+            fixes.push(source.fix(s.log_time, &s.message));
+        }
+    }
+    fixes.sort_by_key(|f| f.t);
+    Ok(fixes)
+}
+
+/// A camera whose solutions are read: its topic, and the rotation into camera 0's frame.
+struct CameraSource {
+    camera: u32,
+    topic: String,
+    camera1_from_camera0: Option<nalgebra::Rotation3<f64>>,
+}
+
+impl CameraSource {
+    /// The solution `m`, logged at `t`, in camera 0's frame.
+    fn fix(&self, t: Timestamp, m: &StarCameraSolutionMsg) -> CameraFix {
+        let mut attitude = Attitude::new(m.ra_rad, m.dec_rad, m.roll_rad);
+        if let Some(camera1_from_camera0) = self.camera1_from_camera0 {
+            // equatorial_from_camera0 = equatorial_from_camera1 · camera1_from_camera0;
+            // the σ's are kept (the alignment is ~1°: the roll/sky mixing is small).
+            attitude = Attitude::from_equatorial_from_camera(
+                &(attitude.equatorial_from_camera() * camera1_from_camera0),
+            );
+        }
+        CameraFix {
+            t,
+            camera: self.camera,
+            attitude,
+            sigma_ra_rad: m.sigma_ra_rad,
+            sigma_dec_rad: m.sigma_dec_rad,
+            sigma_roll_rad: m.sigma_roll_rad,
+        }
+    }
+}
+
+/// The chosen cameras' topics (which must be in the log) and alignments.
+fn camera_sources(
+    log: &LogFile,
+    instrument: &Instrument,
+    config: &ReconstructConfig,
+    camera: CameraChoice,
+) -> Result<Vec<CameraSource>> {
     let cameras: &[u32] = match camera {
         CameraChoice::Zero => &[0],
         CameraChoice::One => &[1],
         CameraChoice::Both => &[0, 1],
     };
     let present = log.topics()?;
-    let mut fixes = Vec::new();
+    let mut sources = Vec::new();
     for &n in cameras {
         let topic = topics::star_camera_solution(n);
         if !present.contains(&topic) {
@@ -274,7 +322,7 @@ pub fn read_fixes_within(
                 hint: "choose another camera with --camera".into(),
             });
         }
-        let to_camera0 = if n == 0 {
+        let camera1_from_camera0 = if n == 0 {
             None
         } else {
             let alignment = config
@@ -289,28 +337,80 @@ pub fn read_fixes_within(
                 })?;
             Some(camera0_from_camera1(*alignment).inverse())
         };
-        for s in log.read_topic::<StarCameraSolutionMsg>(&topic, range)? {
-            let m = s.message;
-            let mut attitude = Attitude::new(m.ra_rad, m.dec_rad, m.roll_rad);
-            if let Some(camera1_from_camera0) = to_camera0 {
-                // equatorial_from_camera0 = equatorial_from_camera1 · camera1_from_camera0;
-                // the σ's are kept (the alignment is ~1°: the roll/sky mixing is small).
-                attitude = Attitude::from_equatorial_from_camera(
-                    &(attitude.equatorial_from_camera() * camera1_from_camera0),
-                );
-            }
-            fixes.push(CameraFix {
-                t: s.log_time,
-                camera: n,
-                attitude,
-                sigma_ra_rad: m.sigma_ra_rad,
-                sigma_dec_rad: m.sigma_dec_rad,
-                sigma_roll_rad: m.sigma_roll_rad,
-            });
-        }
+        sources.push(CameraSource {
+            camera: n,
+            topic,
+            camera1_from_camera0,
+        });
     }
+    Ok(sources)
+}
+
+/// A message of a batch's read: a gyro sample or (rarely, so boxed) a solution.
+enum BatchMessage {
+    Gyro([f64; 3]),
+    Fix(Box<CameraFix>),
+}
+
+/// The gyro samples and the solutions (sorted by time, as [`read_fixes`] sorts them) of
+/// `[start, end]`, every chunk of the span decompressed once and the chunks in parallel.
+/// Falls back to one indexed read per topic on a file without chunk indexes.
+fn read_batch(
+    log: &LogFile,
+    gyro_topic: &str,
+    sources: &[CameraSource],
+    range: (Timestamp, Timestamp),
+) -> Result<(Vec<GyroSample>, Vec<CameraFix>)> {
+    let mut topic_list = vec![gyro_topic];
+    topic_list.extend(sources.iter().map(|s| s.topic.as_str()));
+    let path = log.path();
+    let read = log.read_topics_parallel(&topic_list, range, |i, t, data| {
+        Ok(if i == 0 {
+            BatchMessage::Gyro(decode::<GyroRatesMsg>(path, gyro_topic, t, data)?.rate_rad_s)
+        } else {
+            let m = decode::<StarCameraSolutionMsg>(path, topic_list[i], t, data)?;
+            BatchMessage::Fix(Box::new(sources[i - 1].fix(t, &m)))
+        })
+    })?;
+    let Some(mut lists) = read else {
+        let gyro = log
+            .read_topic::<GyroRatesMsg>(gyro_topic, Some(range))?
+            .into_iter()
+            .map(|s| GyroSample {
+                t: s.log_time,
+                rate_rad_s: Vector3::from(s.message.rate_rad_s),
+            })
+            .collect();
+        let mut fixes = Vec::new();
+        for source in sources {
+            for s in log.read_topic::<StarCameraSolutionMsg>(&source.topic, Some(range))? {
+                fixes.push(source.fix(s.log_time, &s.message));
+            }
+        }
+        fixes.sort_by_key(|f| f.t);
+        return Ok((gyro, fixes));
+    };
+    let gyro = std::mem::take(&mut lists[0])
+        .into_iter()
+        .filter_map(|s| match s.message {
+            BatchMessage::Gyro(rate) => Some(GyroSample {
+                t: s.log_time,
+                rate_rad_s: Vector3::from(rate),
+            }),
+            BatchMessage::Fix(_) => None,
+        })
+        .collect();
+    let mut fixes: Vec<CameraFix> = lists
+        .into_iter()
+        .skip(1)
+        .flatten()
+        .filter_map(|s| match s.message {
+            BatchMessage::Fix(f) => Some(*f),
+            BatchMessage::Gyro(_) => None,
+        })
+        .collect();
     fixes.sort_by_key(|f| f.t);
-    Ok(fixes)
+    Ok((gyro, fixes))
 }
 
 /// What `reconstruct` reports.
@@ -486,10 +586,7 @@ pub fn reconstruct_file(args: &Args, config: &ReconstructConfig) -> Result<Summa
             hint: "choose another box with --gyro-box".into(),
         });
     }
-    let fixes = read_fixes(&log, &instrument, config, args.camera)?;
-    for fix in &fixes {
-        crate::filter::inputs::validate_fix(fix).map_err(|e| filter_error(&args.flight, e))?;
-    }
+    let sources = camera_sources(&log, &instrument, config, args.camera)?;
     let mut timing = Timing {
         read_s: started.elapsed().as_secs_f64(),
         ..Timing::default()
@@ -532,79 +629,128 @@ pub fn reconstruct_file(args: &Args, config: &ReconstructConfig) -> Result<Summa
         ..WriterOptions::default()
     };
     let mut out = LogWriter::create_with(&args.output, &inputs_used, provenance, options)?;
-    let mut writer = ReconstructionWriter::new(&mut out, config.output.tf_interval_s)?;
-    let mut summary = Summary {
-        solutions: fixes.len(),
-        ..Summary::default()
-    };
+    let writer = ReconstructionWriter::new(&mut out, config.output.tf_interval_s)?;
+    let mut encoder = writer.encoder();
+    let mut summary = Summary::default();
     let batch = rayon::current_num_threads().max(1);
     let mut bar = Progress::new("reconstruct", true);
     let mut done = 0u64;
     let total = plan.len() as u64;
-    for group in plan.chunks(batch) {
-        let reading = Instant::now();
-        let mut spans = Vec::new();
-        for segment in group {
-            let range = (segment.span.0, segment.span.1);
-            let gyro: Vec<GyroSample> = log
-                .read_topic::<GyroRatesMsg>(gyro_topic, Some(range))?
-                .into_iter()
-                .map(|s| GyroSample {
-                    t: s.log_time,
-                    rate_rad_s: Vector3::from(s.message.rate_rad_s),
-                })
-                .collect();
-            spans.push(gyro);
-        }
-        timing.read_s += reading.elapsed().as_secs_f64();
-        let filtering = Instant::now();
-        use rayon::prelude::*;
-        let results: Vec<Result<Reconstruction>> = group
-            .par_iter()
-            .zip(spans.par_iter())
-            .map(|(segment, gyro)| {
-                let seg_fixes: Vec<CameraFix> = fixes
-                    .iter()
-                    .filter(|f| f.t >= segment.span.0 && f.t <= segment.span.1)
-                    .copied()
-                    .collect();
-                let inputs = FilterInputs {
-                    gyro,
-                    fixes: &seg_fixes,
-                    model: &model,
+    let groups: Vec<&[Segment]> = plan.chunks(batch).collect();
+    // The messages are encoded here (in parallel) and written, framed and compressed on
+    // a writer thread, a bounded queue of blocks between: the writing of one batch
+    // overlaps the reading and filtering of the next, and memory stays bounded.
+    let output_path = args.output.clone();
+    let run = std::thread::scope(|scope| -> Result<()> {
+        let (sender, receiver) = std::sync::mpsc::sync_channel::<EncodedBlock>(WRITE_QUEUE_BLOCKS);
+        let mut writer = writer;
+        let thread = scope.spawn(move || -> Result<()> {
+            for block in receiver {
+                writer.write_block(&block)?;
+            }
+            Ok(())
+        });
+        let produced = (|| -> Result<()> {
+            for (g, group) in groups.iter().enumerate() {
+                let reading = Instant::now();
+                // The batch's span, each chunk read once; the first batch from the start of
+                // the file and the last to its end, so that every solution is read.
+                let first_batch = g == 0;
+                let last_batch = g + 1 == groups.len();
+                let from = if first_batch {
+                    Timestamp::from_nanos(0)
+                } else {
+                    group[0].span.0
                 };
-                crate::filter::reconstruct(&inputs, &filter_config)
-                    .map(|r| core_of(r, segment.core))
-                    .map_err(|e| filter_error(&args.flight, e))
-            })
-            .collect();
-        timing.filter_s += filtering.elapsed().as_secs_f64();
+                let to = if last_batch {
+                    Timestamp::from_nanos(u64::MAX)
+                } else {
+                    group[group.len() - 1].span.1
+                };
+                let (gyro, batch_fixes) = read_batch(&log, gyro_topic, &sources, (from, to))?;
+                // Refused before anything is filtered: the batch's first invalid solution
+                // is the flight's first, as the batches run in time order from time 0.
+                for fix in &batch_fixes {
+                    crate::filter::inputs::validate_fix(fix)
+                        .map_err(|e| filter_error(&args.flight, e))?;
+                }
+                // Each solution counted by one batch: the one whose cores hold it (the
+                // first batch also those before, the last those after).
+                let own_from = if first_batch { from } else { group[0].core.0 };
+                let own_to = group[group.len() - 1].core.1;
+                summary.solutions += batch_fixes
+                    .iter()
+                    .filter(|f| f.t >= own_from && (last_batch || f.t < own_to))
+                    .count();
+                timing.read_s += reading.elapsed().as_secs_f64();
+                let filtering = Instant::now();
+                use rayon::prelude::*;
+                let results: Vec<Result<Reconstruction>> = group
+                    .par_iter()
+                    .map(|segment| {
+                        let inside = |t: Timestamp| t >= segment.span.0 && t <= segment.span.1;
+                        let a = gyro.partition_point(|s| s.t < segment.span.0);
+                        let b = gyro.partition_point(|s| s.t <= segment.span.1);
+                        let seg_fixes: Vec<CameraFix> = batch_fixes
+                            .iter()
+                            .filter(|f| inside(f.t))
+                            .copied()
+                            .collect();
+                        let inputs = FilterInputs {
+                            gyro: &gyro[a..b],
+                            fixes: &seg_fixes,
+                            model: &model,
+                        };
+                        crate::filter::reconstruct(&inputs, &filter_config)
+                            .map(|r| core_of(r, segment.core))
+                            .map_err(|e| filter_error(&args.flight, e))
+                    })
+                    .collect();
+                drop(gyro);
+                timing.filter_s += filtering.elapsed().as_secs_f64();
+                let writing = Instant::now();
+                for result in results {
+                    let r = result?;
+                    summary.samples += r.averaged.len();
+                    summary.solutions_used += r.residuals.iter().filter(|x| !x.rejected).count();
+                    summary.rejected += r.residuals.iter().filter(|x| x.rejected).count();
+                    summary.gaps += r.gaps.len();
+                    summary.restarts += r.gaps.iter().filter(|g| g.restarted).count();
+                    report(&args.flight, &r);
+                    encoder.encode(&r, &mut |block| {
+                        sender.send(block).map_err(|_| {
+                            Error::io(&output_path, std::io::Error::other("the writer stopped"))
+                        })
+                    })?;
+                }
+                timing.write_s += writing.elapsed().as_secs_f64();
+                done += group.len() as u64;
+                bar.update(done, total);
+            }
+            Ok(())
+        })();
+        drop(sender);
         let writing = Instant::now();
-        for result in results {
-            let r = result?;
-            summary.samples += r.averaged.len();
-            summary.solutions_used += r.residuals.iter().filter(|x| !x.rejected).count();
-            summary.rejected += r.residuals.iter().filter(|x| x.rejected).count();
-            summary.gaps += r.gaps.len();
-            summary.restarts += r.gaps.iter().filter(|g| g.restarted).count();
-            report(&args.flight, &r);
-            writer.write(&r)?;
-        }
+        let written = match thread.join() {
+            Ok(written) => written,
+            Err(panic) => std::panic::resume_unwind(panic),
+        };
         timing.write_s += writing.elapsed().as_secs_f64();
-        done += group.len() as u64;
-        bar.update(done, total);
-    }
+        // The writer's own error first: a failed send only says that it stopped.
+        written.and(produced)
+    });
+    run?;
     bar.finish();
-    if fixes.len() >= 4 && summary.rejected * 2 > fixes.len() {
+    if summary.solutions >= 4 && summary.rejected * 2 > summary.solutions {
         eprintln!(
             "warning: {}: {} of {} solutions were rejected by the gate: the gyro orientation angles are probably not calibrated (give them in --config, or calibrate)",
             args.flight.display(),
             summary.rejected,
-            fixes.len()
+            summary.solutions
         );
     }
     let writing = Instant::now();
-    let mut record = reconstruction_record(&resolved, args, &fixes);
+    let mut record = reconstruction_record(&resolved, args, summary.solutions);
     record.insert("samples".into(), summary.samples.to_string());
     record.insert(
         "segment_length_s".into(),
@@ -652,7 +798,7 @@ fn report(path: &Path, r: &Reconstruction) {
 }
 
 /// The `reconstruction` record: which inputs, angles, gains and lag were used.
-fn reconstruction_record(resolved: &ResolvedBox, args: &Args, fixes: &[CameraFix]) -> Record {
+fn reconstruction_record(resolved: &ResolvedBox, args: &Args, solutions: usize) -> Record {
     let mut r = Record::new();
     let id = resolved.gyro_box;
     r.insert("input".into(), args.flight.display().to_string());
@@ -665,7 +811,7 @@ fn reconstruction_record(resolved: &ResolvedBox, args: &Args, fixes: &[CameraFix
             CameraChoice::Both => "0,1".into(),
         },
     );
-    r.insert("solutions".into(), fixes.len().to_string());
+    r.insert("solutions".into(), solutions.to_string());
     r.insert(
         gyro_box_key(id, "misalignment_rad"),
         format_array(&resolved.geometry.misalignment.to_array()),
@@ -710,11 +856,164 @@ fn estimate_msg(e: &crate::filter::Estimate) -> AttitudeEstimateMsg {
     }
 }
 
+/// Averaged samples per encoded block (a block is ~2.5 MB of JSON).
+const BLOCK_SAMPLES: usize = 1 << 14;
+
+/// Blocks queued between the encoding and the writer thread (bounds the memory).
+const WRITE_QUEUE_BLOCKS: usize = 8;
+
+/// The output channel a pre-encoded message goes to.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+enum Slot {
+    Averaged,
+    Tf,
+    Forward,
+    Backward,
+    Bias,
+    Residuals,
+}
+
+/// Messages encoded ahead of writing, in write order: their JSON back to back, and for
+/// each its channel, log time (= publish time) and where its bytes end.
+pub struct EncodedBlock {
+    bytes: Vec<u8>,
+    entries: Vec<(Slot, Timestamp, usize)>,
+}
+
+impl EncodedBlock {
+    fn with_capacity(messages: usize) -> Self {
+        EncodedBlock {
+            bytes: Vec::with_capacity(messages * 200),
+            entries: Vec::with_capacity(messages),
+        }
+    }
+
+    fn push<M: crate::io::WireMessage>(&mut self, slot: Slot, t: Timestamp, m: &M) -> Result<()> {
+        crate::io::writer::encode(&mut self.bytes, t, m)?;
+        self.entries.push((slot, t, self.bytes.len()));
+        Ok(())
+    }
+}
+
+/// Encodes reconstructions into [`EncodedBlock`]s for a [`ReconstructionWriter`]: the
+/// averaged stream (and `/tf`) in parallel blocks, the decimated streams after it.
+#[derive(Clone, Debug)]
+pub struct ReconstructionEncoder {
+    tf_every: usize,
+    samples: usize,
+}
+
+impl ReconstructionEncoder {
+    /// Encodes one (segment's) reconstruction — call in time order — handing the blocks to
+    /// `sink` in write order: per channel, the order and sequence numbers of writing the
+    /// messages one by one.
+    pub fn encode(
+        &mut self,
+        r: &Reconstruction,
+        sink: &mut dyn FnMut(EncodedBlock) -> Result<()>,
+    ) -> Result<()> {
+        use rayon::prelude::*;
+        let threads = rayon::current_num_threads().max(1);
+        let window = BLOCK_SAMPLES * 2 * threads;
+        for (w, samples) in r.averaged.chunks(window).enumerate() {
+            let base = self.samples + w * window;
+            let blocks: Vec<Result<EncodedBlock>> = samples
+                .par_chunks(BLOCK_SAMPLES)
+                .enumerate()
+                .map(|(b, block)| self.encode_averaged(block, base + b * BLOCK_SAMPLES))
+                .collect();
+            for block in blocks {
+                sink(block?)?;
+            }
+        }
+        self.samples += r.averaged.len();
+        let mut tail = EncodedBlock::with_capacity(
+            r.forward.len() + r.backward.len() + r.bias_forward.len() + r.residuals.len(),
+        );
+        for e in &r.forward {
+            tail.push(Slot::Forward, e.t, &estimate_msg(e))?;
+        }
+        for e in &r.backward {
+            tail.push(Slot::Backward, e.t, &estimate_msg(e))?;
+        }
+        let backward_by_time: BTreeMap<Timestamp, &crate::filter::BiasEstimate> =
+            r.bias_backward.iter().map(|b| (b.t, b)).collect();
+        for f in &r.bias_forward {
+            let Some(b) = backward_by_time.get(&f.t) else {
+                continue;
+            };
+            let msg = GyroBiasMsg {
+                forward_rad_s: f.bias_rad_s.into(),
+                forward_sigma_rad_s: f.sigma_rad_s.into(),
+                backward_rad_s: b.bias_rad_s.into(),
+                backward_sigma_rad_s: b.sigma_rad_s.into(),
+            };
+            tail.push(Slot::Bias, f.t, &msg)?;
+        }
+        for res in &r.residuals {
+            tail.push(Slot::Residuals, res.t, &residual_msg(res))?;
+        }
+        sink(tail)
+    }
+
+    /// The averaged messages of `block`, whose first is sample `first` of the flight,
+    /// with a `/tf` message at every `tf_every`-th sample.
+    fn encode_averaged(
+        &self,
+        block: &[crate::filter::Estimate],
+        first: usize,
+    ) -> Result<EncodedBlock> {
+        let mut out = EncodedBlock::with_capacity(block.len() + block.len() / self.tf_every + 1);
+        for (i, e) in block.iter().enumerate() {
+            out.push(Slot::Averaged, e.t, &estimate_msg(e))?;
+            if (first + i).is_multiple_of(self.tf_every) {
+                let q = e.attitude.to_quaternion();
+                let msg = FrameTransformMsg {
+                    timestamp: e.t.into(),
+                    parent_frame_id: "equatorial".into(),
+                    child_frame_id: "camera".into(),
+                    translation: FoxgloveVector3::default(),
+                    rotation: FoxgloveQuaternion {
+                        x: q.i,
+                        y: q.j,
+                        z: q.k,
+                        w: q.w,
+                    },
+                };
+                out.push(Slot::Tf, e.t, &msg)?;
+            }
+        }
+        Ok(out)
+    }
+}
+
+fn residual_msg(res: &crate::filter::Residual) -> ResidualMsg {
+    let f = |g: fn(&crate::filter::SkyInnovation) -> f64| res.fwd.as_ref().map(g);
+    let b = |g: fn(&crate::filter::SkyInnovation) -> f64| res.bwd.as_ref().map(g);
+    ResidualMsg {
+        camera: res.camera,
+        dt_prev_s: res.dt_prev_s,
+        dt_next_s: res.dt_next_s,
+        rejected: res.rejected,
+        fwd_ddec_rad: f(|i| i.ddec_rad),
+        fwd_dxdec_rad: f(|i| i.dxdec_rad),
+        fwd_droll_rad: f(|i| i.droll_rad),
+        fwd_sigma_ddec_rad: f(|i| i.sigma_ddec_rad),
+        fwd_sigma_dxdec_rad: f(|i| i.sigma_dxdec_rad),
+        fwd_sigma_droll_rad: f(|i| i.sigma_droll_rad),
+        bwd_ddec_rad: b(|i| i.ddec_rad),
+        bwd_dxdec_rad: b(|i| i.dxdec_rad),
+        bwd_droll_rad: b(|i| i.droll_rad),
+        bwd_sigma_ddec_rad: b(|i| i.sigma_ddec_rad),
+        bwd_sigma_dxdec_rad: b(|i| i.sigma_dxdec_rad),
+        bwd_sigma_droll_rad: b(|i| i.sigma_droll_rad),
+    }
+}
+
 /// The output channels of a reconstruction, written a segment at a time.
 pub struct ReconstructionWriter<'a> {
     out: &'a mut LogWriter,
-    tf_every: usize,
-    samples: usize,
+    encoder: ReconstructionEncoder,
     averaged: Channel<AttitudeEstimateMsg>,
     tf: Channel<FrameTransformMsg>,
     forward: Channel<AttitudeEstimateMsg>,
@@ -733,77 +1032,48 @@ impl<'a> ReconstructionWriter<'a> {
             backward: out.channel(topics::RECONSTRUCTION_BACKWARD)?,
             bias: out.channel(topics::RECONSTRUCTION_GYRO_BIAS)?,
             residuals: out.channel(topics::RECONSTRUCTION_RESIDUALS)?,
-            tf_every: ((tf_interval_s * SENSOR_RATE_HZ).round() as usize).max(1),
-            samples: 0,
+            encoder: ReconstructionEncoder {
+                tf_every: ((tf_interval_s * SENSOR_RATE_HZ).round() as usize).max(1),
+                samples: 0,
+            },
             out,
         })
     }
 
+    /// An encoder for this writer, for encoding on other threads: its blocks go to
+    /// [`write_block`](Self::write_block) in the order made. Do not mix with
+    /// [`write`](Self::write).
+    pub fn encoder(&self) -> ReconstructionEncoder {
+        self.encoder.clone()
+    }
+
     /// Writes one (segment's) reconstruction; call in time order.
     pub fn write(&mut self, r: &Reconstruction) -> Result<()> {
+        let mut encoder = self.encoder.clone();
+        let mut blocks = Vec::new();
+        encoder.encode(r, &mut |b| {
+            blocks.push(b);
+            Ok(())
+        })?;
+        self.encoder = encoder;
+        blocks.iter().try_for_each(|b| self.write_block(b))
+    }
+
+    /// Writes a block from [`encoder`](Self::encoder)'s encoding.
+    pub fn write_block(&mut self, block: &EncodedBlock) -> Result<()> {
         let out = &mut *self.out;
-        for e in &r.averaged {
-            out.write(&mut self.averaged, e.t, e.t, &estimate_msg(e))?;
-            if self.samples.is_multiple_of(self.tf_every) {
-                let q = e.attitude.to_quaternion();
-                let msg = FrameTransformMsg {
-                    timestamp: e.t.into(),
-                    parent_frame_id: "equatorial".into(),
-                    child_frame_id: "camera".into(),
-                    translation: FoxgloveVector3::default(),
-                    rotation: FoxgloveQuaternion {
-                        x: q.i,
-                        y: q.j,
-                        z: q.k,
-                        w: q.w,
-                    },
-                };
-                out.write(&mut self.tf, e.t, e.t, &msg)?;
+        let mut start = 0;
+        for &(slot, t, end) in &block.entries {
+            let data = &block.bytes[start..end];
+            start = end;
+            match slot {
+                Slot::Averaged => out.write_encoded(&mut self.averaged, t, t, data)?,
+                Slot::Tf => out.write_encoded(&mut self.tf, t, t, data)?,
+                Slot::Forward => out.write_encoded(&mut self.forward, t, t, data)?,
+                Slot::Backward => out.write_encoded(&mut self.backward, t, t, data)?,
+                Slot::Bias => out.write_encoded(&mut self.bias, t, t, data)?,
+                Slot::Residuals => out.write_encoded(&mut self.residuals, t, t, data)?,
             }
-            self.samples += 1;
-        }
-        for e in &r.forward {
-            out.write(&mut self.forward, e.t, e.t, &estimate_msg(e))?;
-        }
-        for e in &r.backward {
-            out.write(&mut self.backward, e.t, e.t, &estimate_msg(e))?;
-        }
-        let backward_by_time: BTreeMap<Timestamp, &crate::filter::BiasEstimate> =
-            r.bias_backward.iter().map(|b| (b.t, b)).collect();
-        for f in &r.bias_forward {
-            let Some(b) = backward_by_time.get(&f.t) else {
-                continue;
-            };
-            let msg = GyroBiasMsg {
-                forward_rad_s: f.bias_rad_s.into(),
-                forward_sigma_rad_s: f.sigma_rad_s.into(),
-                backward_rad_s: b.bias_rad_s.into(),
-                backward_sigma_rad_s: b.sigma_rad_s.into(),
-            };
-            out.write(&mut self.bias, f.t, f.t, &msg)?;
-        }
-        for res in &r.residuals {
-            let f = |g: fn(&crate::filter::SkyInnovation) -> f64| res.fwd.as_ref().map(g);
-            let b = |g: fn(&crate::filter::SkyInnovation) -> f64| res.bwd.as_ref().map(g);
-            let msg = ResidualMsg {
-                camera: res.camera,
-                dt_prev_s: res.dt_prev_s,
-                dt_next_s: res.dt_next_s,
-                rejected: res.rejected,
-                fwd_ddec_rad: f(|i| i.ddec_rad),
-                fwd_dxdec_rad: f(|i| i.dxdec_rad),
-                fwd_droll_rad: f(|i| i.droll_rad),
-                fwd_sigma_ddec_rad: f(|i| i.sigma_ddec_rad),
-                fwd_sigma_dxdec_rad: f(|i| i.sigma_dxdec_rad),
-                fwd_sigma_droll_rad: f(|i| i.sigma_droll_rad),
-                bwd_ddec_rad: b(|i| i.ddec_rad),
-                bwd_dxdec_rad: b(|i| i.dxdec_rad),
-                bwd_droll_rad: b(|i| i.droll_rad),
-                bwd_sigma_ddec_rad: b(|i| i.sigma_ddec_rad),
-                bwd_sigma_dxdec_rad: b(|i| i.sigma_dxdec_rad),
-                bwd_sigma_droll_rad: b(|i| i.sigma_droll_rad),
-            };
-            out.write(&mut self.residuals, res.t, res.t, &msg)?;
         }
         Ok(())
     }

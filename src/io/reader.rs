@@ -279,6 +279,187 @@ impl LogFile {
         Ok(out)
     }
 
+    /// Reads every message of `topics` with a log time in `[start, end]` (both included),
+    /// decoded by `decode(topic_index, log_time, data)`, through the chunk indexes: the
+    /// chunks that overlap the range and hold one of the topics are decompressed and
+    /// decoded in parallel (rayon; chunks are independent), each chunk once however many
+    /// of the topics it holds. Returns one list per topic, in log-time order — the same
+    /// messages, in the same order, as [`read_topic`](Self::read_topic) with that range.
+    ///
+    /// `Ok(None)` when the file has no chunk index, or a chunk uses a compression other
+    /// than zstd or none: the caller then reads with `read_topic`. The mapped pages of
+    /// each chunk are released once it is decoded, so the resident memory of a long read
+    /// does not grow with the file.
+    pub fn read_topics_parallel<T, F>(
+        &self,
+        topics: &[&str],
+        range: (Timestamp, Timestamp),
+        decode: F,
+    ) -> Result<Option<Vec<Vec<Stamped<T>>>>>
+    where
+        T: Send,
+        F: Fn(usize, Timestamp, &[u8]) -> Result<T> + Sync,
+    {
+        use rayon::prelude::*;
+        let Some(summary) = self
+            .summary
+            .as_ref()
+            .filter(|s| !s.chunk_indexes.is_empty())
+        else {
+            return Ok(None);
+        };
+        // channel id -> topic index
+        let wanted: std::collections::HashMap<u16, usize> = summary
+            .channels
+            .values()
+            .filter_map(|c| topics.iter().position(|t| *t == c.topic).map(|i| (c.id, i)))
+            .collect();
+        let (start, end) = (range.0.as_nanos(), range.1.as_nanos());
+        let chunks: Vec<&mcap::records::ChunkIndex> = summary
+            .chunk_indexes
+            .iter()
+            .filter(|c| c.message_end_time >= start && c.message_start_time <= end)
+            .filter(|c| {
+                // Without message indexes a chunk cannot say what it holds: read it.
+                c.message_index_offsets.is_empty()
+                    || c.message_index_offsets
+                        .keys()
+                        .any(|id| wanted.contains_key(id))
+            })
+            .collect();
+        if wanted.is_empty() {
+            return Ok(Some(topics.iter().map(|_| Vec::new()).collect()));
+        }
+        if chunks
+            .iter()
+            .any(|c| c.compression != "zstd" && !c.compression.is_empty())
+        {
+            return Ok(None);
+        }
+        let per_chunk: Vec<Result<Vec<Vec<Stamped<T>>>>> = chunks
+            .par_iter()
+            .map(|index| self.decode_chunk(index, topics.len(), &wanted, (start, end), &decode))
+            .collect();
+        let mut out: Vec<Vec<Stamped<T>>> = topics.iter().map(|_| Vec::new()).collect();
+        for chunk in per_chunk {
+            for (all, mut part) in out.iter_mut().zip(chunk?) {
+                all.append(&mut part);
+            }
+        }
+        for list in &mut out {
+            if !list.is_sorted_by_key(|s| s.log_time) {
+                list.sort_by_key(|s| s.log_time);
+            }
+        }
+        Ok(Some(out))
+    }
+
+    /// Decompresses one chunk and decodes its messages of the `wanted` channels within
+    /// `[start, end]`; see [`read_topics_parallel`](Self::read_topics_parallel).
+    fn decode_chunk<T, F>(
+        &self,
+        index: &mcap::records::ChunkIndex,
+        topic_count: usize,
+        wanted: &std::collections::HashMap<u16, usize>,
+        (start, end): (u64, u64),
+        decode: &F,
+    ) -> Result<Vec<Vec<Stamped<T>>>>
+    where
+        F: Fn(usize, Timestamp, &[u8]) -> Result<T>,
+    {
+        thread_local! {
+            static BUFFER: std::cell::RefCell<Vec<u8>> = const { std::cell::RefCell::new(Vec::new()) };
+        }
+        let offset = index.chunk_start_offset;
+        let bad = |reason: String| Error::NotMcap {
+            path: self.path.clone(),
+            reason: format!("the chunk at offset {offset}: {reason}"),
+        };
+        let data_offset = index
+            .compressed_data_offset()
+            .map_err(|e| Error::mcap(&self.path, format!("chunk at offset {offset}"), e))?;
+        let from = usize::try_from(data_offset).unwrap_or(usize::MAX);
+        let to = from.saturating_add(usize::try_from(index.compressed_size).unwrap_or(usize::MAX));
+        let Some(compressed) = self.map.get(from..to) else {
+            return Err(bad("its index points past the end of the file".into()));
+        };
+        let uncompressed_size = usize::try_from(index.uncompressed_size)
+            .ok()
+            .filter(|&n| n <= 1 << 32)
+            .ok_or_else(|| {
+                bad(format!(
+                    "{} bytes uncompressed is too large",
+                    index.uncompressed_size
+                ))
+            })?;
+        let mut out: Vec<Vec<Stamped<T>>> = (0..topic_count).map(|_| Vec::new()).collect();
+        BUFFER.with_borrow_mut(|buffer| -> Result<()> {
+            let records: &[u8] = if index.compression.is_empty() {
+                compressed
+            } else {
+                buffer.clear();
+                buffer.reserve(uncompressed_size);
+                let n = zstd::bulk::Decompressor::new()
+                    .and_then(|mut d| d.decompress_to_buffer(compressed, buffer))
+                    .map_err(|e| bad(format!("zstd: {e}")))?;
+                if n != uncompressed_size {
+                    return Err(bad(format!(
+                        "{n} bytes decompressed where the chunk says {uncompressed_size}"
+                    )));
+                }
+                buffer
+            };
+            let mut pos = 0usize;
+            while pos < records.len() {
+                let Some(head) = records.get(pos..pos + 9) else {
+                    return Err(bad(format!("a record cut short at byte {pos}")));
+                };
+                let opcode = head[0];
+                let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or_default());
+                let body_start = pos + 9;
+                let body_end = usize::try_from(len)
+                    .ok()
+                    .and_then(|l| body_start.checked_add(l))
+                    .filter(|&e| e <= records.len())
+                    .ok_or_else(|| bad(format!("a record at byte {pos} runs past the chunk")))?;
+                let body = &records[body_start..body_end];
+                pos = body_end;
+                if opcode != 0x05 {
+                    continue; // schemas, channels: the summary has them
+                }
+                if body.len() < 22 {
+                    return Err(bad(format!("a message record of {} bytes", body.len())));
+                }
+                let le64 = |b: &[u8]| u64::from_le_bytes(b.try_into().unwrap_or_default());
+                let channel = u16::from_le_bytes([body[0], body[1]]);
+                let Some(&topic) = wanted.get(&channel) else {
+                    continue;
+                };
+                let log_time = le64(&body[6..14]);
+                if log_time < start || log_time > end {
+                    continue;
+                }
+                let log_time = Timestamp::from_nanos(log_time);
+                let message = decode(topic, log_time, &body[22..])?;
+                out[topic].push(Stamped {
+                    log_time,
+                    publish_time: Timestamp::from_nanos(le64(&body[14..22])),
+                    message,
+                });
+            }
+            Ok(())
+        })?;
+        // The chunk is decoded: give its mapped pages back (they are read again from the
+        // page cache if anything needs them).
+        // SAFETY: the map is read-only; MADV_DONTNEED on it only drops this process's view
+        // of the pages, which a later access faults in again from the unchanged file.
+        let _ = unsafe {
+            self.map
+                .unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, from, to - from)
+        };
+        Ok(out)
+    }
+
     /// The first and last log time of `topic`'s chunks, from the summary (`None` for a
     /// file without one, or without the topic). The bounds of the chunks that hold the
     /// topic, so they may be a little wider than its own messages.

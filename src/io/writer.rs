@@ -96,6 +96,19 @@ pub struct LogWriter {
     buffer: Vec<u8>,
 }
 
+/// Appends `message`'s encoding (JSON, as every gyrostar message) to `buffer`.
+pub fn encode<M: WireMessage>(
+    buffer: &mut Vec<u8>,
+    log_time: Timestamp,
+    message: &M,
+) -> Result<()> {
+    serde_json::to_writer(buffer, message).map_err(|e| Error::Numeric {
+        stage: format!("encoding {}", M::SCHEMA_NAME),
+        time: log_time,
+        reason: e.to_string(),
+    })
+}
+
 /// Resolves a path for comparison, also when the file does not exist yet.
 fn comparable(path: &Path) -> PathBuf {
     if let Ok(p) = path.canonicalize() {
@@ -231,12 +244,23 @@ impl LogWriter {
         publish_time: Timestamp,
         message: &M,
     ) -> Result<()> {
-        self.buffer.clear();
-        serde_json::to_writer(&mut self.buffer, message).map_err(|e| Error::Numeric {
-            stage: format!("encoding {}", M::SCHEMA_NAME),
-            time: log_time,
-            reason: e.to_string(),
-        })?;
+        let mut buffer = std::mem::take(&mut self.buffer);
+        buffer.clear();
+        let encoded = encode(&mut buffer, log_time, message)
+            .and_then(|()| self.write_encoded(channel, log_time, publish_time, &buffer));
+        self.buffer = buffer;
+        encoded
+    }
+
+    /// Writes one message already encoded by [`encode`] (so that messages can be encoded
+    /// on other threads than the one writing). `data` must be an `M` as [`encode`] wrote it.
+    pub fn write_encoded<M: WireMessage>(
+        &mut self,
+        channel: &mut Channel<M>,
+        log_time: Timestamp,
+        publish_time: Timestamp,
+        data: &[u8],
+    ) -> Result<()> {
         self.first_log_time.get_or_insert(log_time);
         let header = MessageHeader {
             channel_id: channel.id,
@@ -245,11 +269,8 @@ impl LogWriter {
             publish_time: publish_time.as_nanos(),
         };
         channel.sequence = channel.sequence.wrapping_add(1);
-        let path = self.partial_path.clone();
-        let buffer = std::mem::take(&mut self.buffer);
-        let result = self.inner().write_to_known_channel(&header, &buffer);
-        self.buffer = buffer;
-        result.map_err(|e| Error::mcap(&path, format!("message at {log_time}"), e))
+        let result = self.inner().write_to_known_channel(&header, data);
+        result.map_err(|e| Error::mcap(&self.partial_path, format!("message at {log_time}"), e))
     }
 
     /// Writes a metadata record.
