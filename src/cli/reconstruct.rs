@@ -626,8 +626,13 @@ pub fn reconstruct_file(args: &Args, config: &ReconstructConfig) -> Result<Summa
     );
     let options = WriterOptions {
         zstd_level: config.output.zstd_level,
+        // Compressed on the writer thread below. zstd's own workers did not overlap
+        // anything: a 4 MB chunk is less than one of their 8 MB jobs at level 3, so the
+        // writing waited for each chunk's one job (and copied the data to it).
+        compression_threads: 0,
         ..WriterOptions::default()
     };
+
     let mut out = LogWriter::create_with(&args.output, &inputs_used, provenance, options)?;
     let writer = ReconstructionWriter::new(&mut out, config.output.tf_interval_s)?;
     let mut encoder = writer.encoder();
@@ -637,16 +642,32 @@ pub fn reconstruct_file(args: &Args, config: &ReconstructConfig) -> Result<Summa
     let mut done = 0u64;
     let total = plan.len() as u64;
     let groups: Vec<&[Segment]> = plan.chunks(batch).collect();
-    // The messages are encoded here (in parallel) and written, framed and compressed on
-    // a writer thread, a bounded queue of blocks between: the writing of one batch
-    // overlaps the reading and filtering of the next, and memory stays bounded.
+    // Three stages: this thread reads and filters a batch (on the pool) while an encoder
+    // thread turns the previous batch's reconstructions into JSON blocks and a writer
+    // thread frames and compresses them into the file. The queues between are bounded
+    // (one batch of reconstructions, a few blocks), so memory does not grow with the
+    // flight, and the writing of one batch overlaps the reading and filtering of the next.
     let output_path = args.output.clone();
+    let stopped = || Error::io(&output_path, std::io::Error::other("the writer stopped"));
     let run = std::thread::scope(|scope| -> Result<()> {
-        let (sender, receiver) = std::sync::mpsc::sync_channel::<EncodedBlock>(WRITE_QUEUE_BLOCKS);
+        let (sender, reconstructions) = std::sync::mpsc::sync_channel::<Reconstruction>(batch);
+        let (block_sender, blocks) =
+            std::sync::mpsc::sync_channel::<EncodedBlock>(WRITE_QUEUE_BLOCKS);
+        // Written blocks go back to the encoder to be filled again (no fresh pages).
+        let (recycle, recycled) = std::sync::mpsc::channel::<EncodedBlock>();
         let mut writer = writer;
-        let thread = scope.spawn(move || -> Result<()> {
-            for block in receiver {
+        let encoding = scope.spawn(move || -> Result<()> {
+            for r in reconstructions {
+                encoder.encode(&r, &mut || recycled.try_recv().ok(), &mut |block| {
+                    block_sender.send(block).map_err(|_| stopped())
+                })?;
+            }
+            Ok(())
+        });
+        let writing = scope.spawn(move || -> Result<()> {
+            for block in blocks {
                 writer.write_block(&block)?;
+                let _ = recycle.send(block);
             }
             Ok(())
         });
@@ -717,11 +738,7 @@ pub fn reconstruct_file(args: &Args, config: &ReconstructConfig) -> Result<Summa
                     summary.gaps += r.gaps.len();
                     summary.restarts += r.gaps.iter().filter(|g| g.restarted).count();
                     report(&args.flight, &r);
-                    encoder.encode(&r, &mut |block| {
-                        sender.send(block).map_err(|_| {
-                            Error::io(&output_path, std::io::Error::other("the writer stopped"))
-                        })
-                    })?;
+                    sender.send(r).map_err(|_| stopped())?;
                 }
                 timing.write_s += writing.elapsed().as_secs_f64();
                 done += group.len() as u64;
@@ -730,14 +747,17 @@ pub fn reconstruct_file(args: &Args, config: &ReconstructConfig) -> Result<Summa
             Ok(())
         })();
         drop(sender);
-        let writing = Instant::now();
-        let written = match thread.join() {
-            Ok(written) => written,
+        let waiting = Instant::now();
+        let join = |thread: std::thread::ScopedJoinHandle<'_, Result<()>>| match thread.join() {
+            Ok(result) => result,
             Err(panic) => std::panic::resume_unwind(panic),
         };
-        timing.write_s += writing.elapsed().as_secs_f64();
-        // The writer's own error first: a failed send only says that it stopped.
-        written.and(produced)
+        let encoded = join(encoding);
+        let written = join(writing);
+        timing.write_s += waiting.elapsed().as_secs_f64();
+        // The writer's own error first, then the encoder's: a failed send only says that
+        // the next stage stopped.
+        written.and(encoded).and(produced)
     });
     run?;
     bar.finish();
@@ -856,7 +876,7 @@ fn estimate_msg(e: &crate::filter::Estimate) -> AttitudeEstimateMsg {
     }
 }
 
-/// Averaged samples per encoded block (a block is ~2.5 MB of JSON).
+/// Averaged samples per encoded block (a block is ~3 MB of JSON).
 const BLOCK_SAMPLES: usize = 1 << 14;
 
 /// Blocks queued between the encoding and the writer thread (bounds the memory).
@@ -895,8 +915,9 @@ impl EncodedBlock {
     }
 }
 
-/// Encodes reconstructions into [`EncodedBlock`]s for a [`ReconstructionWriter`]: the
-/// averaged stream (and `/tf`) in parallel blocks, the decimated streams after it.
+/// Encodes reconstructions into [`EncodedBlock`]s for a [`ReconstructionWriter`] (on
+/// another thread than the writing): the averaged stream (and `/tf`) in blocks, the
+/// decimated streams after it.
 #[derive(Clone, Debug)]
 pub struct ReconstructionEncoder {
     tf_every: usize,
@@ -907,29 +928,26 @@ impl ReconstructionEncoder {
     /// Encodes one (segment's) reconstruction — call in time order — handing the blocks to
     /// `sink` in write order: per channel, the order and sequence numbers of writing the
     /// messages one by one.
+    /// `spare` may hand back written blocks to fill again.
     pub fn encode(
         &mut self,
         r: &Reconstruction,
+        spare: &mut dyn FnMut() -> Option<EncodedBlock>,
         sink: &mut dyn FnMut(EncodedBlock) -> Result<()>,
     ) -> Result<()> {
-        use rayon::prelude::*;
-        let threads = rayon::current_num_threads().max(1);
-        let window = BLOCK_SAMPLES * 2 * threads;
-        for (w, samples) in r.averaged.chunks(window).enumerate() {
-            let base = self.samples + w * window;
-            let blocks: Vec<Result<EncodedBlock>> = samples
-                .par_chunks(BLOCK_SAMPLES)
-                .enumerate()
-                .map(|(b, block)| self.encode_averaged(block, base + b * BLOCK_SAMPLES))
-                .collect();
-            for block in blocks {
-                sink(block?)?;
-            }
+        let mut block = || {
+            let mut b = spare().unwrap_or_else(|| EncodedBlock::with_capacity(BLOCK_SAMPLES));
+            b.bytes.clear();
+            b.entries.clear();
+            b
+        };
+        for (b, samples) in r.averaged.chunks(BLOCK_SAMPLES).enumerate() {
+            let mut out = block();
+            self.encode_averaged(&mut out, samples, self.samples + b * BLOCK_SAMPLES)?;
+            sink(out)?;
         }
         self.samples += r.averaged.len();
-        let mut tail = EncodedBlock::with_capacity(
-            r.forward.len() + r.backward.len() + r.bias_forward.len() + r.residuals.len(),
-        );
+        let mut tail = block();
         for e in &r.forward {
             tail.push(Slot::Forward, e.t, &estimate_msg(e))?;
         }
@@ -960,10 +978,10 @@ impl ReconstructionEncoder {
     /// with a `/tf` message at every `tf_every`-th sample.
     fn encode_averaged(
         &self,
+        out: &mut EncodedBlock,
         block: &[crate::filter::Estimate],
         first: usize,
-    ) -> Result<EncodedBlock> {
-        let mut out = EncodedBlock::with_capacity(block.len() + block.len() / self.tf_every + 1);
+    ) -> Result<()> {
         for (i, e) in block.iter().enumerate() {
             out.push(Slot::Averaged, e.t, &estimate_msg(e))?;
             if (first + i).is_multiple_of(self.tf_every) {
@@ -983,7 +1001,7 @@ impl ReconstructionEncoder {
                 out.push(Slot::Tf, e.t, &msg)?;
             }
         }
-        Ok(out)
+        Ok(())
     }
 }
 
@@ -1051,7 +1069,7 @@ impl<'a> ReconstructionWriter<'a> {
     pub fn write(&mut self, r: &Reconstruction) -> Result<()> {
         let mut encoder = self.encoder.clone();
         let mut blocks = Vec::new();
-        encoder.encode(r, &mut |b| {
+        encoder.encode(r, &mut || None, &mut |b| {
             blocks.push(b);
             Ok(())
         })?;
