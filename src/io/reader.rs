@@ -606,3 +606,137 @@ pub fn decode<M: WireMessage>(
         }
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::messages::{GyroRatesMsg, StarCameraSolutionMsg};
+    use crate::io::writer::{LogWriter, Provenance, WriterOptions};
+
+    /// A log of two interleaved topics over many small chunks, as the simulator writes.
+    fn interleaved_log(dir: &Path) -> PathBuf {
+        let path = dir.join("two.mcap");
+        let options = WriterOptions {
+            chunk_size_bytes: 4096,
+            ..WriterOptions::default()
+        };
+        let mut log =
+            LogWriter::create_with(&path, &[], Provenance::default(), options).expect("create");
+        let mut gyro = log.channel::<GyroRatesMsg>("/gyro/A").expect("channel");
+        let mut solution = log
+            .channel::<StarCameraSolutionMsg>("/star_camera/0/solution")
+            .expect("channel");
+        for k in 0..5000u64 {
+            let t = Timestamp::from_nanos(1_000_000_000 + k * 9_984_026);
+            let rate = [
+                k as f64 * 1e-7,
+                -(k as f64).sqrt() * 1e-6,
+                0.1 / (k + 1) as f64,
+            ];
+            log.write(&mut gyro, t, t, &GyroRatesMsg { rate_rad_s: rate })
+                .expect("write");
+            if k % 37 == 5 {
+                let m = StarCameraSolutionMsg {
+                    ra_rad: k as f64 * 1e-3,
+                    sigma_ra_rad: 1e-5,
+                    ..StarCameraSolutionMsg::default()
+                };
+                let arrived = Timestamp::from_nanos(t.as_nanos() + 500_000_000);
+                log.write(&mut solution, t, arrived, &m).expect("write");
+            }
+        }
+        log.finish().expect("finish");
+        path
+    }
+
+    #[test]
+    fn the_parallel_read_equals_one_indexed_read_per_topic() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let log = LogFile::open(&interleaved_log(dir.path())).expect("open");
+        assert!(log.summary().is_some_and(|s| s.chunk_indexes.len() > 20));
+        let topics = ["/gyro/A", "/star_camera/0/solution", "/not/there"];
+        let t = |k: u64| Timestamp::from_nanos(1_000_000_000 + k * 9_984_026);
+        let ranges = [
+            (Timestamp::from_nanos(0), Timestamp::from_nanos(u64::MAX)),
+            // bounds exactly on messages (both included), inside chunks
+            (t(5), t(4005)),
+            (t(1234), t(1234)),
+            (t(4999), Timestamp::from_nanos(u64::MAX)),
+            (Timestamp::from_nanos(0), Timestamp::from_nanos(1)),
+        ];
+        for range in ranges {
+            let read = log
+                .read_topics_parallel(&topics, range, |i, t, data| {
+                    Ok(match i {
+                        0 => (
+                            Some(decode::<GyroRatesMsg>(&log.path, topics[i], t, data)?),
+                            None,
+                        ),
+                        _ => (
+                            None,
+                            Some(decode::<StarCameraSolutionMsg>(
+                                &log.path, topics[i], t, data,
+                            )?),
+                        ),
+                    })
+                })
+                .expect("read")
+                .expect("indexed");
+            let gyro: Vec<Stamped<GyroRatesMsg>> =
+                log.read_topic("/gyro/A", Some(range)).expect("read");
+            let solutions: Vec<Stamped<StarCameraSolutionMsg>> = log
+                .read_topic("/star_camera/0/solution", Some(range))
+                .expect("read");
+            let strip = |s: &Stamped<(Option<GyroRatesMsg>, Option<StarCameraSolutionMsg>)>| {
+                (s.log_time, s.publish_time, s.message.0, s.message.1)
+            };
+            let expected_gyro: Vec<_> = gyro
+                .iter()
+                .map(|s| (s.log_time, s.publish_time, Some(s.message), None))
+                .collect();
+            let expected_solutions: Vec<_> = solutions
+                .iter()
+                .map(|s| (s.log_time, s.publish_time, None, Some(s.message)))
+                .collect();
+            assert_eq!(read[0].iter().map(strip).collect::<Vec<_>>(), expected_gyro);
+            assert_eq!(
+                read[1].iter().map(strip).collect::<Vec<_>>(),
+                expected_solutions
+            );
+            assert!(read[2].is_empty());
+        }
+        // The ranges above are not trivially empty or full.
+        let some = log
+            .read_topic::<GyroRatesMsg>("/gyro/A", Some(ranges[1]))
+            .expect("read");
+        assert_eq!(some.len(), 4001);
+    }
+
+    #[test]
+    fn a_damaged_chunk_is_an_error_naming_the_file() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = interleaved_log(dir.path());
+        let mut bytes = std::fs::read(&path).expect("read");
+        let offset = {
+            let log = LogFile::open(&path).expect("open");
+            let index = &log.summary().expect("summary").chunk_indexes[3];
+            index.compressed_data_offset().expect("offset") as usize
+        };
+        for b in &mut bytes[offset..offset + 64] {
+            *b = !*b;
+        }
+        let damaged = dir.path().join("damaged.mcap");
+        std::fs::write(&damaged, &bytes).expect("write");
+        let log = LogFile::open(&damaged).expect("open");
+        let range = (Timestamp::from_nanos(0), Timestamp::from_nanos(u64::MAX));
+        let err = log
+            .read_topics_parallel(&["/gyro/A"], range, |_, _, _| Ok(()))
+            .err()
+            .map(|e| e.to_string())
+            .unwrap_or_default();
+        assert!(
+            err.contains("damaged.mcap") && err.contains("chunk at offset"),
+            "{err}"
+        );
+    }
+}
