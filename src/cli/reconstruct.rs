@@ -111,7 +111,8 @@ pub struct ReconstructOutput {
     pub pass_interval_s: f64,
     /// `/tf` every this many seconds.
     pub tf_interval_s: f64,
-    /// zstd level.
+    /// zstd level. 1 by default: on reconstructions it is both faster and smaller than 3
+    /// (6 h full-noise flight: 195.8 MB instead of 222.4 MB, and 1.6 s less CPU).
     pub zstd_level: u32,
 }
 
@@ -120,7 +121,7 @@ impl Default for ReconstructOutput {
         ReconstructOutput {
             pass_interval_s: 1.0,
             tf_interval_s: 0.1,
-            zstd_level: 3,
+            zstd_level: 1,
         }
     }
 }
