@@ -673,6 +673,9 @@ pub fn reconstruct_file(args: &Args, config: &ReconstructConfig) -> Result<Summa
             Ok(())
         });
         let produced = (|| -> Result<()> {
+            // What the last batch read of this batch's span (its margins overlap): the
+            // end of the last read, and the samples and solutions from this batch's start.
+            let mut carried: Option<(Timestamp, Vec<GyroSample>, Vec<CameraFix>)> = None;
             for (g, group) in groups.iter().enumerate() {
                 let reading = Instant::now();
                 // The batch's span, each chunk read once; the first batch from the start of
@@ -689,7 +692,18 @@ pub fn reconstruct_file(args: &Args, config: &ReconstructConfig) -> Result<Summa
                 } else {
                     group[group.len() - 1].span.1
                 };
-                let (gyro, batch_fixes) = read_batch(&log, gyro_topic, &sources, (from, to))?;
+                let (gyro, batch_fixes) = match carried.take() {
+                    // Only the part not read yet; the lists join in time order (all the
+                    // carried times ≤ read_to < all the new ones).
+                    Some((read_to, mut gyro, mut fixes)) if read_to < to => {
+                        let rest = (Timestamp::from_nanos(read_to.as_nanos() + 1), to);
+                        let (more_gyro, more_fixes) = read_batch(&log, gyro_topic, &sources, rest)?;
+                        gyro.extend(more_gyro);
+                        fixes.extend(more_fixes);
+                        (gyro, fixes)
+                    }
+                    _ => read_batch(&log, gyro_topic, &sources, (from, to))?,
+                };
                 // Refused before anything is filtered: the batch's first invalid solution
                 // is the flight's first, as the batches run in time order from time 0.
                 for fix in &batch_fixes {
@@ -728,6 +742,14 @@ pub fn reconstruct_file(args: &Args, config: &ReconstructConfig) -> Result<Summa
                             .map_err(|e| filter_error(&args.flight, e))
                     })
                     .collect();
+                if let Some(next) = groups.get(g + 1) {
+                    let next_from = next[0].span.0;
+                    if next_from <= to {
+                        let a = gyro.partition_point(|s| s.t < next_from);
+                        let fixes = batch_fixes.iter().filter(|f| f.t >= next_from).copied();
+                        carried = Some((to, gyro[a..].to_vec(), fixes.collect()));
+                    }
+                }
                 drop(gyro);
                 timing.filter_s += filtering.elapsed().as_secs_f64();
                 let writing = Instant::now();
