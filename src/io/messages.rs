@@ -13,6 +13,12 @@ pub trait WireMessage: Serialize + DeserializeOwned {
     const SCHEMA_NAME: &'static str;
     /// The JSON Schema text, embedded from `schemas/`.
     const SCHEMA_JSON: &'static str;
+
+    /// Appends the message's JSON to `buffer` (serde's compact encoding; a type written
+    /// at every gyro sample may spell it out by hand, byte for byte the same).
+    fn encode_json(&self, buffer: &mut Vec<u8>) -> serde_json::Result<()> {
+        serde_json::to_writer(buffer, self)
+    }
 }
 
 macro_rules! wire {
@@ -63,7 +69,30 @@ pub struct AttitudeEstimateMsg {
     pub sigma_dec_rad: f64,
     pub sigma_roll_rad: f64,
 }
-wire!(AttitudeEstimateMsg, "gyrostar.AttitudeEstimate");
+impl WireMessage for AttitudeEstimateMsg {
+    const SCHEMA_NAME: &'static str = "gyrostar.AttitudeEstimate";
+    const SCHEMA_JSON: &'static str = schemas::schema_text("gyrostar.AttitudeEstimate");
+
+    /// Written at every gyro sample: the keys as literals, each number as serde_json
+    /// writes an `f64` (shortest round-trip digits; `null` if not finite) — the same bytes
+    /// as the derived encoding, without its per-field key escaping.
+    fn encode_json(&self, buffer: &mut Vec<u8>) -> serde_json::Result<()> {
+        let fields = [
+            (&b"{\"ra_rad\":"[..], self.ra_rad),
+            (b",\"dec_rad\":", self.dec_rad),
+            (b",\"roll_rad\":", self.roll_rad),
+            (b",\"sigma_ra_rad\":", self.sigma_ra_rad),
+            (b",\"sigma_dec_rad\":", self.sigma_dec_rad),
+            (b",\"sigma_roll_rad\":", self.sigma_roll_rad),
+        ];
+        for (key, value) in fields {
+            buffer.extend_from_slice(key);
+            serde_json::to_writer(&mut *buffer, &value)?;
+        }
+        buffer.push(b'}');
+        Ok(())
+    }
+}
 
 /// `/star_camera/N/solution`: log time mid-exposure, publish time when it arrived.
 #[derive(Copy, Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -289,3 +318,43 @@ pub struct RealtimeSensorMsg {
     pub reading_age_s: Option<f64>,
 }
 wire!(RealtimeSensorMsg, "gyrostar.RealtimeSensor");
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_hand_written_attitude_estimate_is_the_derived_encoding() {
+        let values = [
+            0.0,
+            -0.0,
+            1.0,
+            std::f64::consts::PI,
+            -1.234_567_890_123_456_7e-7,
+            4.84813681109536e-6,
+            1e300,
+            5e-324,
+            f64::NAN,
+            f64::INFINITY,
+        ];
+        for k in 0..values.len() {
+            let w = |i: usize| values[(k + i) % values.len()];
+            let m = AttitudeEstimateMsg {
+                ra_rad: w(0),
+                dec_rad: w(1),
+                roll_rad: w(2),
+                sigma_ra_rad: w(3),
+                sigma_dec_rad: w(4),
+                sigma_roll_rad: w(5),
+            };
+            let mut hand = b"prefix".to_vec();
+            m.encode_json(&mut hand).expect("encode");
+            let mut derived = b"prefix".to_vec();
+            serde_json::to_writer(&mut derived, &m).expect("encode");
+            assert_eq!(
+                String::from_utf8_lossy(&hand),
+                String::from_utf8_lossy(&derived)
+            );
+        }
+    }
+}

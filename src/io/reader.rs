@@ -309,7 +309,7 @@ impl LogFile {
             return Ok(None);
         };
         // channel id -> topic index
-        let wanted: std::collections::HashMap<u16, usize> = summary
+        let wanted: Vec<(u16, usize)> = summary
             .channels
             .values()
             .filter_map(|c| topics.iter().position(|t| *t == c.topic).map(|i| (c.id, i)))
@@ -324,7 +324,7 @@ impl LogFile {
                 c.message_index_offsets.is_empty()
                     || c.message_index_offsets
                         .keys()
-                        .any(|id| wanted.contains_key(id))
+                        .any(|id| wanted.iter().any(|(w, _)| w == id))
             })
             .collect();
         if wanted.is_empty() {
@@ -360,7 +360,7 @@ impl LogFile {
         &self,
         index: &mcap::records::ChunkIndex,
         topic_count: usize,
-        wanted: &std::collections::HashMap<u16, usize>,
+        wanted: &[(u16, usize)],
         (start, end): (u64, u64),
         decode: &F,
     ) -> Result<Vec<Vec<Stamped<T>>>>
@@ -432,7 +432,7 @@ impl LogFile {
                 }
                 let le64 = |b: &[u8]| u64::from_le_bytes(b.try_into().unwrap_or_default());
                 let channel = u16::from_le_bytes([body[0], body[1]]);
-                let Some(&topic) = wanted.get(&channel) else {
+                let Some(&(_, topic)) = wanted.iter().find(|(id, _)| *id == channel) else {
                     continue;
                 };
                 let log_time = le64(&body[6..14]);

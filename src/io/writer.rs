@@ -102,7 +102,7 @@ pub fn encode<M: WireMessage>(
     log_time: Timestamp,
     message: &M,
 ) -> Result<()> {
-    serde_json::to_writer(buffer, message).map_err(|e| Error::Numeric {
+    message.encode_json(buffer).map_err(|e| Error::Numeric {
         stage: format!("encoding {}", M::SCHEMA_NAME),
         time: log_time,
         reason: e.to_string(),
