@@ -60,6 +60,14 @@ pub enum Error {
         hint: String,
     },
 
+    /// A channel the command needs is in the log but holds nothing it can use.
+    #[error("{}: `{topic}` holds no messages: {need}", path.display())]
+    NoMessages {
+        path: PathBuf,
+        topic: String,
+        need: String,
+    },
+
     /// A metadata record or key the command needs is missing or malformed.
     #[error("{}: metadata `{record}` key `{key}`: {reason}", path.display())]
     Metadata {

@@ -558,9 +558,11 @@ fn core_of(mut r: Reconstruction, core: (Timestamp, Timestamp)) -> Reconstructio
 
 fn filter_error(path: &Path, e: crate::filter::FilterError) -> Error {
     match e {
-        crate::filter::FilterError::InvalidSolution { t, field, .. } => Error::InvalidValue {
+        crate::filter::FilterError::InvalidSolution {
+            t, camera, field, ..
+        } => Error::InvalidValue {
             path: path.to_path_buf(),
-            topic: "/star_camera/N/solution".into(),
+            topic: topics::star_camera_solution(camera),
             log_time: t,
             field: field.to_string(),
             reason: e.to_string(),
@@ -784,6 +786,19 @@ pub fn reconstruct_file(args: &Args, config: &ReconstructConfig) -> Result<Summa
     });
     run?;
     bar.finish();
+    if summary.solutions == 0 {
+        // Without a fix there is no absolute attitude to integrate from; the unfinished
+        // output is discarded (never a file of nothing).
+        return Err(Error::NoMessages {
+            path: args.flight.clone(),
+            topic: sources
+                .iter()
+                .map(|s| s.topic.clone())
+                .collect::<Vec<_>>()
+                .join(", "),
+            need: "a reconstruction needs star-camera solutions to start from".into(),
+        });
+    }
     if summary.solutions >= 4 && summary.rejected * 2 > summary.solutions {
         eprintln!(
             "warning: {}: {} of {} solutions were rejected by the gate: the gyro orientation angles are probably not calibrated (give them in --config, or calibrate)",

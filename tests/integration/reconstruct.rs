@@ -6,7 +6,9 @@
 
 use std::path::{Path, PathBuf};
 
-use gyrostar::io::messages::{AttitudeEstimateMsg, AttitudeMsg, GyroBiasMsg, GyroBiasTruthMsg};
+use gyrostar::io::messages::{
+    AttitudeEstimateMsg, AttitudeMsg, GyroBiasMsg, GyroBiasTruthMsg, StarCameraSolutionMsg,
+};
 use gyrostar::io::{LogFile, Provenance, topics};
 use gyrostar::model::units::{arcsec_to_rad, rad_to_arcsec, wrap_pi};
 use gyrostar::sim::config::SimConfig;
@@ -114,7 +116,12 @@ fn an_invalid_sigma_is_refused_with_its_time_and_field() {
     simulate(&config, &flight);
     // Rewrite the log with one solution's σ set to zero.
     let bad = dir.path().join("bad.mcap");
-    rewrite_with_bad_sigma(&flight, &bad);
+    rewrite_solutions(&flight, &bad, &|i, m| {
+        if i == 0 {
+            m.sigma_dec_rad = 0.0;
+        }
+        true
+    });
     let out = gyrostar(&[
         "reconstruct",
         bad.to_str().expect("p"),
@@ -145,6 +152,22 @@ fn an_invalid_sigma_is_refused_with_its_time_and_field() {
         assert_eq!(out.status.code(), Some(1), "{stderr}");
         assert!(stderr.contains(topic), "{stderr}");
     }
+    // A camera channel without a solution is refused, naming it; nothing is written.
+    let empty = dir.path().join("empty.mcap");
+    rewrite_solutions(&flight, &empty, &|_, _| false);
+    let out = gyrostar(&[
+        "reconstruct",
+        empty.to_str().expect("p"),
+        "-o",
+        dir.path().join("r.mcap").to_str().expect("p"),
+    ]);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("/star_camera/0/solution") && stderr.contains("holds no messages"),
+        "{stderr}"
+    );
+    assert!(!dir.path().join("r.mcap").exists(), "no output on failure");
     // Camera 1 alone works through the instrument's alignment.
     let out = gyrostar(&[
         "reconstruct",
@@ -161,9 +184,15 @@ fn an_invalid_sigma_is_refused_with_its_time_and_field() {
     );
 }
 
-fn rewrite_with_bad_sigma(input: &Path, output: &Path) {
+/// Copies the gyros, camera 0's solutions and the instrument record of `input` to
+/// `output`, each solution through `edit` (its index and message; false drops it).
+fn rewrite_solutions(
+    input: &Path,
+    output: &Path,
+    edit: &dyn Fn(usize, &mut StarCameraSolutionMsg) -> bool,
+) {
     use gyrostar::io::LogWriter;
-    use gyrostar::io::messages::{GyroRatesMsg, StarCameraSolutionMsg};
+    use gyrostar::io::messages::GyroRatesMsg;
     let log = LogFile::open(input).expect("open");
     let mut out = LogWriter::create(output, &[input], Provenance::default()).expect("create");
     if let Some(instrument) = log.metadata("instrument").expect("meta") {
@@ -186,11 +215,10 @@ fn rewrite_with_bad_sigma(input: &Path, output: &Path) {
         .enumerate()
     {
         let mut m = s.message;
-        if i == 0 {
-            m.sigma_dec_rad = 0.0;
+        if edit(i, &mut m) {
+            out.write(&mut sol, s.log_time, s.publish_time, &m)
+                .expect("write");
         }
-        out.write(&mut sol, s.log_time, s.publish_time, &m)
-            .expect("write");
     }
     out.finish().expect("finish");
 }
