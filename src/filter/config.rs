@@ -9,6 +9,9 @@ use crate::model::units::arcsec_to_rad;
 /// χ² of 3 degrees of freedom at 99.99 %.
 pub const CHI2_3DOF_9999: f64 = 21.107_5;
 
+/// Re-runs of one run's passes by the outlier consensus, at most.
+pub const MAX_CONSENSUS_RERUNS: usize = 2;
+
 /// How the forward and backward passes are combined at each sample.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -31,6 +34,20 @@ pub struct FilterConfig {
     /// solution (its prediction, not the solutions, is then what is wrong: e.g. gyro
     /// angles not yet calibrated). `None`: never. Default 3.
     pub restart_after_rejections: Option<u32>,
+    /// Consensus between the passes (see `reconstruct`): a solution rejected by a trusted
+    /// prediction of one pass and accepted by no trusted prediction is left out and the
+    /// run filtered again without it (at most [`MAX_CONSENSUS_RERUNS`] times). Catches the
+    /// outliers a pass starts on, where it has no prediction to gate them. Needs the gate;
+    /// default on.
+    pub outlier_consensus: bool,
+    /// A pass's prediction is trusted (its bias pinned) once it has used this many
+    /// solutions since it (re)started, the starting one included. Default 2, at least 2
+    /// (with 1 the prediction straight after a start, its bias unknown, would count).
+    pub trusted_after_solutions: u32,
+    /// …and while the σ of its prediction on the sky (Dec, cross-Dec, solution included)
+    /// is at most this: a prediction across a gap that lost the angles (σ of thousands
+    /// of ″) accepts anything and vouches for nothing. Default 300″.
+    pub trusted_sigma_rad: f64,
     /// Prior σ of each gyro bias when a pass starts (6-state filter only). Default 30″/s.
     pub initial_bias_sigma_rad_s: f64,
     /// How the passes are combined. Default [`Combination::FullState`].
@@ -68,6 +85,9 @@ impl Default for FilterConfig {
         Self {
             gate_chi2: Some(CHI2_3DOF_9999),
             restart_after_rejections: Some(3),
+            outlier_consensus: true,
+            trusted_after_solutions: 2,
+            trusted_sigma_rad: arcsec_to_rad(300.0),
             initial_bias_sigma_rad_s: arcsec_to_rad(30.0),
             combination: Combination::FullState,
             gap_limit_s: 1.0,
@@ -101,6 +121,12 @@ impl FilterConfig {
                 "gate_chi2",
                 "must be finite and > 0 (or null: off)",
             ));
+        }
+        if self.trusted_after_solutions < 2 {
+            return Err(invalid("trusted_after_solutions", "must be ≥ 2"));
+        }
+        if !positive(self.trusted_sigma_rad) {
+            return Err(invalid("trusted_sigma_rad", "must be finite and > 0"));
         }
         if !positive(self.initial_bias_sigma_rad_s) {
             return Err(invalid(

@@ -134,6 +134,12 @@ pub struct Stats {
     pub rejections: usize,
     /// Runs of gyro data between hard gaps.
     pub runs: usize,
+    /// Solutions excluded by the outlier consensus (reported as rejected; segment
+    /// margins included).
+    pub excluded: usize,
+    /// Re-runs of a run's passes by the consensus (segment margins included): 0 when no
+    /// trusted prediction rejected anything.
+    pub consensus_reruns: usize,
 }
 
 /// A reconstruction.

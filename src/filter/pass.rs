@@ -65,6 +65,16 @@ pub struct RunOutput {
     /// Per solution of the run: forward then backward innovation (`None`: started the pass).
     pub fwd: Vec<Option<SkyInnovation>>,
     pub bwd: Vec<Option<SkyInnovation>>,
+    /// Per solution of the run: the forward pass judged it with a *trusted* prediction —
+    /// one made after at least `trusted_after_solutions` solutions used since the pass
+    /// (re)started (its bias pinned) whose σ on the sky (Dec and cross-Dec of S) is at
+    /// most `trusted_sigma_rad` (not across a gap that lost the angles); not a solution
+    /// the pass (re)started on, and not a
+    /// rejection in a streak that ended in a restart (the pass was lost, not the solution
+    /// wrong). Excluded solutions are never trusted.
+    pub fwd_trusted: Vec<bool>,
+    /// The same for the backward pass.
+    pub bwd_trusted: Vec<bool>,
     pub rejections: Vec<Rejection>,
     pub steps: usize,
 }
@@ -75,19 +85,35 @@ struct PassState<const N: usize> {
     consecutive_rejections: u32,
     /// Forward: the next solution to apply; backward: one past it.
     next: usize,
+    /// Index of the run's first solution (innovations are per solution of the run).
+    first: usize,
+    /// Per solution of the run: left out by the consensus (see `reconstruct`); its
+    /// innovation is computed against the prediction but never applied.
+    excluded: Vec<bool>,
+    /// Solutions used since the pass (re)started, the starting one included.
+    used: u32,
+    /// The run indices of the current streak of gate rejections.
+    streak: Vec<usize>,
     /// Per solution of the run: the innovation (`None`: started the pass, or not reached).
     innovations: Vec<Option<SkyInnovation>>,
+    /// Per solution of the run: judged by a trusted prediction (see [`RunOutput::fwd_trusted`]).
+    trusted: Vec<bool>,
     rejections: Vec<Rejection>,
     steps: usize,
 }
 
 impl<const N: usize> PassState<N> {
-    fn new(next: usize, fixes: usize) -> Self {
+    fn new(next: usize, fixes: &Range<usize>, excluded: &[bool]) -> Self {
         Self {
             state: None,
             consecutive_rejections: 0,
             next,
-            innovations: vec![None; fixes],
+            first: fixes.start,
+            excluded: excluded.to_vec(),
+            used: 0,
+            streak: Vec::new(),
+            innovations: vec![None; fixes.len()],
+            trusted: vec![false; fixes.len()],
             rejections: Vec::new(),
             steps: 0,
         }
@@ -117,57 +143,85 @@ impl PassContext<'_> {
         }
     }
 
-    /// Starts or updates a pass with a solution; returns its innovation (`None`: started).
+    /// Starts or updates a pass with solution `index`, recording its innovation (`None`:
+    /// started) and whether its prediction was trusted. An excluded solution never starts
+    /// the pass nor updates it; its innovation is computed, marked rejected, and leaves
+    /// the rejection streak alone (it is not reported again as a gate rejection).
     fn apply_fix<const N: usize>(
         &self,
-        state: &mut Option<UkfState<N>>,
+        pass: &mut PassState<N>,
         index: usize,
-        pass: Pass,
-        rejections: &mut Vec<Rejection>,
-        consecutive_rejections: &mut u32,
-    ) -> Result<Option<SkyInnovation>, FilterError> {
+        which: Pass,
+    ) -> Result<(), FilterError> {
         let fix = &self.fixes[index];
-        let Some(current) = state else {
-            *state = Some(UkfState::from_fix(
+        let i = index - pass.first;
+        let update_failed = |_| FilterError::NotPositiveDefinite {
+            t: fix.t,
+            stage: "star-camera update",
+        };
+        if pass.excluded[i] {
+            if let Some(current) = &mut pass.state {
+                // A gate below any χ²: the innovation without the update.
+                let innovation = current
+                    .update(fix, Some(f64::NEG_INFINITY))
+                    .map_err(update_failed)?;
+                pass.innovations[i] = Some(innovation);
+            }
+            return Ok(());
+        }
+        let Some(current) = &mut pass.state else {
+            pass.state = Some(UkfState::from_fix(
                 fix,
                 self.config.initial_bias_sigma_rad_s,
             ));
-            return Ok(None);
+            pass.used = 1;
+            return Ok(());
         };
-        let innovation = current.update(fix, self.config.gate_chi2).map_err(|_| {
-            FilterError::NotPositiveDefinite {
-                t: fix.t,
-                stage: "star-camera update",
-            }
-        })?;
+        let innovation = current
+            .update(fix, self.config.gate_chi2)
+            .map_err(update_failed)?;
+        let trusted = pass.used >= self.config.trusted_after_solutions
+            && innovation.sigma_ddec_rad.max(innovation.sigma_dxdec_rad)
+                <= self.config.trusted_sigma_rad;
+        pass.innovations[i] = Some(innovation);
+        pass.trusted[i] = trusted;
         if innovation.rejected {
-            *consecutive_rejections += 1;
+            pass.consecutive_rejections += 1;
             // Lost: the prediction, not the solutions, is wrong (e.g. uncalibrated gyro
             // angles). Restart the pass from this solution, keeping the bias estimate
             // but with its prior uncertainty restored. The innovation is still reported,
-            // not as a rejection.
+            // not as a rejection; the streak's rejections were not trusted judgements.
             if self
                 .config
                 .restart_after_rejections
-                .is_some_and(|n| *consecutive_rejections > n)
+                .is_some_and(|n| pass.consecutive_rejections > n)
             {
-                *consecutive_rejections = 0;
+                pass.consecutive_rejections = 0;
                 current.restart_from_fix(fix, self.config.initial_bias_sigma_rad_s);
-                let mut restarted = innovation;
-                restarted.rejected = false;
-                return Ok(Some(restarted));
+                pass.used = 1;
+                for j in pass.streak.drain(..) {
+                    pass.trusted[j] = false;
+                }
+                pass.trusted[i] = false;
+                if let Some(restarted) = &mut pass.innovations[i] {
+                    restarted.rejected = false;
+                }
+                return Ok(());
             }
-            rejections.push(Rejection {
+            pass.streak.push(i);
+            pass.rejections.push(Rejection {
                 t: fix.t,
                 camera: fix.camera,
-                pass,
+                pass: which,
                 chi2: innovation.chi2,
                 gate_chi2: self.config.gate_chi2.unwrap_or(f64::INFINITY),
             });
         } else {
-            *consecutive_rejections = 0;
+            pass.consecutive_rejections = 0;
+            pass.streak.clear();
+            pass.used = pass.used.saturating_add(1);
         }
-        Ok(Some(innovation))
+        Ok(())
     }
 
     fn predict<const N: usize>(
@@ -208,14 +262,7 @@ impl PassContext<'_> {
         for k in samples {
             let t_k = self.gyro[k].t;
             while pass.next < fixes.end && self.fixes[pass.next].t <= t_k {
-                let innovation = self.apply_fix(
-                    &mut pass.state,
-                    pass.next,
-                    Pass::Forward,
-                    &mut pass.rejections,
-                    &mut pass.consecutive_rejections,
-                )?;
-                pass.innovations[pass.next - fixes.start] = innovation;
+                self.apply_fix(pass, pass.next, Pass::Forward)?;
                 pass.next += 1;
             }
             at_sample(k, &pass.state)?;
@@ -237,14 +284,7 @@ impl PassContext<'_> {
                     t_fix,
                     &mut pass.steps,
                 )?;
-                let innovation = self.apply_fix(
-                    &mut pass.state,
-                    pass.next,
-                    Pass::Forward,
-                    &mut pass.rejections,
-                    &mut pass.consecutive_rejections,
-                )?;
-                pass.innovations[pass.next - fixes.start] = innovation;
+                self.apply_fix(pass, pass.next, Pass::Forward)?;
                 t_now = t_fix;
                 pass.next += 1;
             }
@@ -277,14 +317,7 @@ impl PassContext<'_> {
             at_sample(k, &pass.state)?;
             while pass.next > fixes.start && self.fixes[pass.next - 1].t >= t_k {
                 pass.next -= 1;
-                let innovation = self.apply_fix(
-                    &mut pass.state,
-                    pass.next,
-                    Pass::Backward,
-                    &mut pass.rejections,
-                    &mut pass.consecutive_rejections,
-                )?;
-                pass.innovations[pass.next - fixes.start] = innovation;
+                self.apply_fix(pass, pass.next, Pass::Backward)?;
             }
             if k == run.start {
                 break;
@@ -305,14 +338,7 @@ impl PassContext<'_> {
                     t_fix,
                     &mut pass.steps,
                 )?;
-                let innovation = self.apply_fix(
-                    &mut pass.state,
-                    pass.next,
-                    Pass::Backward,
-                    &mut pass.rejections,
-                    &mut pass.consecutive_rejections,
-                )?;
-                pass.innovations[pass.next - fixes.start] = innovation;
+                self.apply_fix(pass, pass.next, Pass::Backward)?;
                 t_now = t_fix;
             }
             let dt_s = seconds_between(t_prev, t_now);
@@ -329,7 +355,8 @@ impl PassContext<'_> {
     }
 
     /// Runs the forward and the backward pass over the samples `run` (`a..b+1`) with the
-    /// solutions `fixes`, combining at every sample of `keep`.
+    /// solutions `fixes`, combining at every sample of `keep`. `excluded` (one per solution
+    /// of `fixes`) marks solutions neither pass may use (their innovations still computed).
     ///
     /// **Both passes at once.** `keep` is cut at its middle `mid`. First the forward pass
     /// runs up to `mid` keeping `F_k`, while the backward pass runs down to `mid` keeping
@@ -342,10 +369,11 @@ impl PassContext<'_> {
         run: Range<usize>,
         fixes: Range<usize>,
         keep: Range<usize>,
+        excluded: &[bool],
     ) -> Result<RunOutput, FilterError> {
         let mid = keep.start + keep.len() / 2;
-        let mut forward = PassState::<N>::new(fixes.start, fixes.len());
-        let mut backward = PassState::<N>::new(fixes.end, fixes.len());
+        let mut forward = PassState::<N>::new(fixes.start, &fixes, excluded);
+        let mut backward = PassState::<N>::new(fixes.end, &fixes, excluded);
         // Phase 1: F_k for k in keep below mid, B_k for k in keep from mid up.
         let mut forward_kept = Vec::with_capacity(mid - keep.start);
         let mut backward_kept = Vec::with_capacity(keep.end - mid);
@@ -433,6 +461,8 @@ impl PassContext<'_> {
             bias_backward: joined(lower.bias_backward, upper.bias_backward),
             fwd: forward.innovations,
             bwd: backward.innovations,
+            fwd_trusted: forward.trusted,
+            bwd_trusted: backward.trusted,
             rejections,
             steps: forward.steps + backward.steps,
         })

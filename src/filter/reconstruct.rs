@@ -9,6 +9,27 @@
 //! first solution after the gap, the backward pass at the last one before it. Solutions
 //! inside such a gap, or outside the gyro data, are not considered.
 //!
+//! **Outliers at the start of a pass.** The gate needs a prediction: the solution a pass
+//! starts on (the first of a run for the forward pass, the last for the backward one) is
+//! taken as it is, and in the first throws after it the bias is still unknown (30″/s
+//! prior: ~1000″ of prediction σ at 40 s), so the gate is wide. An outlier there is used,
+//! drags the pass, and can make it reject good solutions. So after both passes of a run a
+//! **consensus** is taken: a prediction is *trusted* once its pass has used
+//! `trusted_after_solutions` (2) solutions since it (re)started, so its bias is pinned; a
+//! solution is *excluded* when some pass rejected it with a trusted prediction and no pass
+//! accepted it with one (a pass's starting solution is never a trusted acceptance, nor is
+//! a rejection in a streak that made the pass restart: there the pass was lost, not the
+//! solution wrong). Then both passes of the run are filtered again without the excluded
+//! solutions (gate still on), at most `MAX_CONSENSUS_RERUNS` times, until nothing new is
+//! excluded. A solution the other pass vouches for is kept, so a good solution rejected by
+//! a pass that started on an outlier survives; the outlier, rejected by the other pass
+//! once it is settled, goes. If the consensus would exclude more than half of a run's
+//! solutions, nothing is excluded (then the predictions, not the solutions, are suspect).
+//! Excluded solutions are reported as rejected in the residuals, with their innovations
+//! against the passes of the last run (never applied), and each trusted rejection that
+//! excluded it is listed in the rejections. A run with no trusted rejection is filtered
+//! once, exactly as without the consensus.
+//!
 //! **Segments.** The flight is cut into cores of `segment_length_s` (from the first gyro
 //! sample, never from the thread count); each is filtered with `overlap_s` of data on
 //! either side, whose estimates (and the warm-up of the passes there) are discarded.
@@ -19,13 +40,13 @@ use std::ops::Range;
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
-use super::config::FilterConfig;
+use super::config::{FilterConfig, MAX_CONSENSUS_RERUNS};
 use super::error::FilterError;
 use super::inputs::{
     BiasModel, CameraFix, FilterInputs, GyroModel, GyroSample, validate_fix, validate_gyro,
     validate_model,
 };
-use super::output::{Gap, Reconstruction, Residual, Stats};
+use super::output::{Gap, Pass, Reconstruction, Rejection, Residual, SkyInnovation, Stats};
 use super::pass::{PassContext, RunOutput, lagged_reading};
 use super::step::step_attitude;
 use super::ukf::StepModel;
@@ -123,7 +144,9 @@ fn run_span<const N: usize>(
         let (t_first, t_last) = (gyro[run.start].t, gyro[run.end - 1].t);
         let fixes = ctx.fixes.partition_point(|f| f.t < t_first)
             ..ctx.fixes.partition_point(|f| f.t <= t_last);
-        let out = ctx.run::<N>(run, fixes.clone(), keep_run)?;
+        let (out, excluded, reruns) = run_with_consensus::<N>(ctx, run, fixes.clone(), keep_run)?;
+        result.stats.excluded += excluded;
+        result.stats.consensus_reruns += reruns;
         add_residuals(ctx, &fixes, &out, &in_window, &mut result.residuals);
         result.steps_merge(out, &in_window);
     }
@@ -135,6 +158,79 @@ fn run_span<const N: usize>(
             .map(|(_, gap)| *gap),
     );
     Ok(result)
+}
+
+/// The passes of one run, repeated without the solutions the consensus excludes (module
+/// documentation); with the number of solutions excluded and of re-runs.
+fn run_with_consensus<const N: usize>(
+    ctx: &PassContext,
+    run: Range<usize>,
+    fixes: Range<usize>,
+    keep: Range<usize>,
+) -> Result<(RunOutput, usize, usize), FilterError> {
+    let mut excluded = vec![false; fixes.len()];
+    let mut out = ctx.run::<N>(run.clone(), fixes.clone(), keep.clone(), &excluded)?;
+    let Some(gate_chi2) = ctx
+        .config
+        .gate_chi2
+        .filter(|_| ctx.config.outlier_consensus)
+    else {
+        return Ok((out, 0, 0));
+    };
+    let mut evidence = Vec::new();
+    let mut reruns = 0;
+    for _ in 0..MAX_CONSENSUS_RERUNS {
+        let new = consensus(&out, &excluded);
+        let total = excluded.iter().filter(|&&x| x).count() + new.len();
+        if new.is_empty() || 2 * total > fixes.len() {
+            break;
+        }
+        for &i in &new {
+            excluded[i] = true;
+            let fix = &ctx.fixes[fixes.start + i];
+            let judged = [
+                (Pass::Forward, out.fwd[i], out.fwd_trusted[i]),
+                (Pass::Backward, out.bwd[i], out.bwd_trusted[i]),
+            ];
+            for (pass, innovation, trusted) in judged {
+                if let Some(innovation) = innovation.filter(|v| trusted && v.rejected) {
+                    evidence.push(Rejection {
+                        t: fix.t,
+                        camera: fix.camera,
+                        pass,
+                        chi2: innovation.chi2,
+                        gate_chi2,
+                    });
+                }
+            }
+        }
+        out = ctx.run::<N>(run.clone(), fixes.clone(), keep.clone(), &excluded)?;
+        reruns += 1;
+    }
+    if !evidence.is_empty() {
+        out.rejections.extend(evidence);
+        out.rejections
+            .sort_by_key(|r| (r.t, r.camera, r.pass == Pass::Backward));
+    }
+    let count = excluded.iter().filter(|&&x| x).count();
+    Ok((out, count, reruns))
+}
+
+/// The solutions (run indices) not yet excluded that a trusted prediction rejected and
+/// none accepted.
+fn consensus(out: &RunOutput, excluded: &[bool]) -> Vec<usize> {
+    let verdict = |innovation: Option<SkyInnovation>, trusted: bool, rejected: bool| {
+        trusted && innovation.is_some_and(|v| v.rejected == rejected)
+    };
+    (0..excluded.len())
+        .filter(|&i| {
+            let rejected = verdict(out.fwd[i], out.fwd_trusted[i], true)
+                || verdict(out.bwd[i], out.bwd_trusted[i], true);
+            let accepted = verdict(out.fwd[i], out.fwd_trusted[i], false)
+                || verdict(out.bwd[i], out.bwd_trusted[i], false);
+            !excluded[i] && rejected && !accepted
+        })
+        .collect()
 }
 
 /// One [`Residual`] per solution of the run inside the window; `dt_prev`/`dt_next` to the
@@ -211,6 +307,8 @@ impl Reconstruction {
         append(&mut self.gaps, other.gaps);
         append(&mut self.rejections, other.rejections);
         self.stats.steps += other.stats.steps;
+        self.stats.excluded += other.stats.excluded;
+        self.stats.consensus_reruns += other.stats.consensus_reruns;
     }
 
     fn finish_stats(&mut self, inputs: &FilterInputs, prepared: &Prepared) {
@@ -223,6 +321,8 @@ impl Reconstruction {
             solutions_used: self.residuals.iter().filter(|r| !r.rejected).count(),
             rejections: self.rejections.len(),
             runs: prepared.runs,
+            excluded: self.stats.excluded,
+            consensus_reruns: self.stats.consensus_reruns,
         };
     }
 }

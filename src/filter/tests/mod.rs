@@ -3,6 +3,7 @@
 //! through a gyro box, noise from named seeds, star-camera fixes from the truth.
 
 mod accuracy;
+mod outliers;
 mod passes;
 mod robustness;
 mod segments;
