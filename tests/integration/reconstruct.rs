@@ -461,3 +461,115 @@ fn segments_agree_with_one_pass_and_threads_do_not_matter() {
     let rms = rad_to_arcsec((sum2 / (2 * a.len()) as f64).sqrt());
     assert!(rms < 0.1, "segmented vs one pass: {rms:.4}″ RMS");
 }
+
+/// Rewrites a simulated log with the gyro samples of `[gap.0, gap.1)` s dropped and the
+/// camera-0 solutions at the given indices moved by `arcmin` on the sky; returns the
+/// log times of the moved ones.
+fn rewrite_with_outliers(
+    input: &Path,
+    output: &Path,
+    gap: (f64, f64),
+    outliers: &dyn Fn(&[f64]) -> Vec<usize>,
+    arcmin: f64,
+) -> Vec<gyrostar::model::time::Timestamp> {
+    use gyrostar::io::LogWriter;
+    use gyrostar::io::messages::{GyroRatesMsg, StarCameraSolutionMsg};
+    let log = LogFile::open(input).expect("open");
+    let mut out = LogWriter::create(output, &[input], Provenance::default()).expect("create");
+    if let Some(instrument) = log.metadata("instrument").expect("meta") {
+        out.metadata("instrument", &instrument).expect("meta");
+    }
+    let gyro = log
+        .read_topic::<GyroRatesMsg>(topics::GYRO_A, None)
+        .expect("gyro");
+    let t0 = gyro[0].log_time;
+    let in_gap =
+        |t: gyrostar::model::time::Timestamp| (gap.0..gap.1).contains(&t.seconds_since(t0));
+    let mut channel = out.channel::<GyroRatesMsg>(topics::GYRO_A).expect("ch");
+    for s in gyro.iter().filter(|s| !in_gap(s.log_time)) {
+        out.write(&mut channel, s.log_time, s.publish_time, &s.message)
+            .expect("write");
+    }
+    let topic = topics::star_camera_solution(0);
+    let solutions = log
+        .read_topic::<StarCameraSolutionMsg>(&topic, None)
+        .expect("sol");
+    let times_s: Vec<f64> = solutions
+        .iter()
+        .map(|s| s.log_time.seconds_since(t0))
+        .collect();
+    let moved = outliers(&times_s);
+    let mut channel = out.channel::<StarCameraSolutionMsg>(&topic).expect("ch");
+    let d = arcsec_to_rad(arcmin * 60.0) / 2f64.sqrt();
+    for (i, s) in solutions.iter().enumerate() {
+        let mut m = s.message;
+        if moved.contains(&i) {
+            m.dec_rad += d;
+            m.ra_rad += d / m.dec_rad.cos();
+        }
+        out.write(&mut channel, s.log_time, s.publish_time, &m)
+            .expect("write");
+    }
+    out.finish().expect("finish");
+    moved.iter().map(|&i| solutions[i].log_time).collect()
+}
+
+/// Outliers of a few arcminutes where a pass starts — the first and last solutions and
+/// either side of a hard gap — are refused by the consensus of the passes: reported as
+/// rejected, the good solutions all used.
+#[test]
+fn outliers_where_a_pass_starts_are_rejected() {
+    let dir = temp_dir();
+    let flight = dir.path().join("flight.mcap");
+    let mut config = SimConfig::preset("white-noise").expect("preset");
+    config.duration_s = 900.0;
+    config.seed = 41;
+    config.gyro_box_b.enabled = false;
+    simulate(&config, &flight);
+    let gap = (430.0, 520.0);
+    let bad = dir.path().join("outliers.mcap");
+    let moved = rewrite_with_outliers(
+        &flight,
+        &bad,
+        gap,
+        &|t: &[f64]| {
+            let before = t.iter().rposition(|&t| t < gap.0 - 1.0).expect("before");
+            let after = t.iter().position(|&t| t > gap.1).expect("after");
+            vec![0, before, after, t.len() - 1]
+        },
+        4.0,
+    );
+    let clean = dir.path().join("clean.mcap");
+    rewrite_with_outliers(&flight, &clean, gap, &|_: &[f64]| Vec::new(), 0.0);
+    let summary = reconstruct(&clean, &dir.path().join("c.mcap"), &[]);
+    assert_eq!(summary["rejected"].as_u64(), Some(0), "{summary}");
+    let out_path = dir.path().join("r.mcap");
+    let summary = reconstruct(&bad, &out_path, &[]);
+    assert_eq!(summary["rejected"].as_u64(), Some(4), "{summary}");
+    let residuals = LogFile::open(&out_path)
+        .expect("recon")
+        .read_topic::<ResidualMsg>(topics::RECONSTRUCTION_RESIDUALS, None)
+        .expect("residuals");
+    let flags_right = |residuals: &[gyrostar::io::Stamped<ResidualMsg>]| {
+        residuals
+            .iter()
+            .filter(|r| r.message.rejected == moved.contains(&r.log_time))
+            .count()
+    };
+    assert_eq!(flags_right(&residuals), residuals.len());
+    // Without the consensus the passes that start on them go wrong.
+    let off = dir.path().join("off.json");
+    std::fs::write(&off, r#"{"filter": {"outlier_consensus": false}}"#).expect("write");
+    let off_path = dir.path().join("off.mcap");
+    reconstruct(&bad, &off_path, &["--config", off.to_str().expect("p")]);
+    let residuals = LogFile::open(&off_path)
+        .expect("recon")
+        .read_topic::<ResidualMsg>(topics::RECONSTRUCTION_RESIDUALS, None)
+        .expect("residuals");
+    let right = flags_right(&residuals);
+    eprintln!(
+        "without the consensus {right} of {} flags right",
+        residuals.len()
+    );
+    assert!(right < residuals.len());
+}
