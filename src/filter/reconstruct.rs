@@ -28,7 +28,9 @@
 //! Excluded solutions are reported as rejected in the residuals, with their innovations
 //! against the passes of the last run (never applied), and each trusted rejection that
 //! excluded it is listed in the rejections. A run with no trusted rejection is filtered
-//! once, exactly as without the consensus.
+//! once, exactly as without the consensus; so is a run whose excluded solutions were all
+//! refused by both passes with no pass restarting (a mid-flight outlier): neither pass
+//! used them, and a re-run would repeat the run.
 //!
 //! **Segments.** The flight is cut into cores of `segment_length_s` (from the first gyro
 //! sample, never from the thread count); each is filtered with `overlap_s` of data on
@@ -183,6 +185,21 @@ fn run_with_consensus<const N: usize>(
         let new = consensus(&out, &excluded);
         let total = excluded.iter().filter(|&&x| x).count() + new.len();
         if new.is_empty() || 2 * total > fixes.len() {
+            break;
+        }
+        // Refused by both passes and no pass restarted: neither pass used them, so a
+        // re-run would repeat this run exactly (a mid-flight outlier): keep it.
+        let refused = |v: Option<SkyInnovation>| v.is_some_and(|v| v.rejected);
+        let restarted =
+            |v: &Option<SkyInnovation>| v.is_some_and(|v| !v.rejected && !(v.chi2 <= gate_chi2));
+        if new
+            .iter()
+            .all(|&i| refused(out.fwd[i]) && refused(out.bwd[i]))
+            && !out.fwd.iter().chain(&out.bwd).any(restarted)
+        {
+            for &i in &new {
+                excluded[i] = true;
+            }
             break;
         }
         for &i in &new {

@@ -173,24 +173,28 @@ fn outliers_at_the_pass_starts_are_excluded_and_the_runs_filtered_again() {
 
 #[test]
 fn a_flight_without_outliers_is_filtered_once() {
-    let (sim, gyro, _) = flight_with_gap(0x7_0002);
-    let inputs = FilterInputs {
-        gyro: &gyro,
-        ..sim.inputs()
+    let (mut sim, gyro, _) = flight_with_gap(0x7_0002);
+    let off = FilterConfig {
+        outlier_consensus: false,
+        ..FilterConfig::default()
     };
-    let on = reconstruct(&inputs, &FilterConfig::default()).expect("runs");
-    assert_eq!(on.stats.consensus_reruns, 0);
-    assert_eq!(on.stats.excluded, 0);
-    assert!(on.rejections.is_empty());
-    let off = reconstruct(
-        &inputs,
-        &FilterConfig {
-            outlier_consensus: false,
-            ..FilterConfig::default()
-        },
-    )
-    .expect("runs");
-    assert!(on == off);
+    for outlier in [false, true] {
+        if outlier {
+            // Mid-run, refused by both passes: excluded, but no re-run is needed.
+            displace(&mut sim.fixes[8], 5.0);
+        }
+        let inputs = FilterInputs {
+            gyro: &gyro,
+            ..sim.inputs()
+        };
+        let on = reconstruct(&inputs, &FilterConfig::default()).expect("runs");
+        assert_eq!(on.stats.consensus_reruns, 0);
+        assert_eq!(on.stats.excluded, usize::from(outlier));
+        assert_eq!(on.rejections.len(), 2 * usize::from(outlier));
+        let mut plain = reconstruct(&inputs, &off).expect("runs");
+        plain.stats.excluded = on.stats.excluded;
+        assert!(on == plain);
+    }
 }
 
 #[test]
