@@ -190,8 +190,9 @@ fn run_with_consensus<const N: usize>(
         // Refused by both passes and no pass restarted: neither pass used them, so a
         // re-run would repeat this run exactly (a mid-flight outlier): keep it.
         let refused = |v: Option<SkyInnovation>| v.is_some_and(|v| v.rejected);
-        let restarted =
-            |v: &Option<SkyInnovation>| v.is_some_and(|v| !v.rejected && !(v.chi2 <= gate_chi2));
+        let restarted = |v: &Option<SkyInnovation>| {
+            v.is_some_and(|v| !v.rejected && (v.chi2 > gate_chi2 || v.chi2.is_nan()))
+        };
         if new
             .iter()
             .all(|&i| refused(out.fwd[i]) && refused(out.bwd[i]))
