@@ -7,7 +7,8 @@
 use std::path::{Path, PathBuf};
 
 use gyrostar::io::messages::{
-    AttitudeEstimateMsg, AttitudeMsg, GyroBiasMsg, GyroBiasTruthMsg, StarCameraSolutionMsg,
+    AttitudeEstimateMsg, AttitudeMsg, GyroBiasMsg, GyroBiasTruthMsg, ResidualMsg,
+    StarCameraSolutionMsg,
 };
 use gyrostar::io::{LogFile, Provenance, topics};
 use gyrostar::model::units::{arcsec_to_rad, rad_to_arcsec, wrap_pi};
