@@ -827,7 +827,9 @@ class FileChecker:
         for m in self.metadata:
             by_name[m.name].append(m)
         gy = by_name.get("gyrostar")
-        if not gy:
+        if self.args.foreign:
+            pass  # another tool's log: no gyrostar provenance to check
+        elif not gy:
             self.error(
                 f"no metadata record named 'gyrostar' (found: {sorted(by_name) or 'none'})"
             )
@@ -847,7 +849,7 @@ class FileChecker:
             if name not in by_name:
                 self.error(f"required metadata record {name!r} is missing "
                            f"(found: {sorted(by_name) or 'none'})")
-        if not self.attachments:
+        if not self.attachments and not self.args.foreign:
             self.error("no attachment (expected at least one)")
         topic_counts: Dict[str, int] = defaultdict(int)
         for st in self.channels.values():
@@ -910,6 +912,11 @@ def main(argv: Optional[List[str]] = None) -> int:
     parser.add_argument(
         "--require-metadata", action="append", nargs="+", metavar="NAME", default=[],
         help="metadata record name that must exist (repeatable)",
+    )
+    parser.add_argument(
+        "--foreign", action="store_true",
+        help="a log written by another tool: skip the checks of gyrostar's own provenance "
+        "(the 'gyrostar' metadata record and the config attachment)",
     )
     parser.add_argument(
         "--jobs", "-j", type=int, default=0, metavar="N",
