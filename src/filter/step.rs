@@ -329,21 +329,8 @@ pub fn step_rotation(attitude: &Attitude, rotation_vector_rad: &Vector3<f64>) ->
 mod tests {
     use super::*;
     use crate::model::attitude::angular_separation_rad;
+    use crate::model::test_rng::TestRng;
     use crate::model::units::deg_to_rad;
-
-    /// splitmix64 mapped to [lo, hi).
-    struct TestRng(u64);
-
-    impl TestRng {
-        fn range(&mut self, lo: f64, hi: f64) -> f64 {
-            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            z ^= z >> 31;
-            lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
-        }
-    }
 
     #[test]
     fn increments_are_the_exact_rotation_step() {

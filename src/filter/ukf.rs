@@ -358,25 +358,8 @@ impl<const N: usize> UkfState<N> {
 mod tests {
     use super::*;
     use crate::filter::step::step_increments_general;
+    use crate::model::test_rng::TestRng;
     use nalgebra::{Rotation3, SMatrix};
-
-    /// splitmix64 mapped to [lo, hi).
-    struct TestRng(u64);
-
-    impl TestRng {
-        fn range(&mut self, lo: f64, hi: f64) -> f64 {
-            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            z ^= z >> 31;
-            lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
-        }
-
-        fn log_range(&mut self, lo: f64, hi: f64) -> f64 {
-            (self.range(lo.ln(), hi.ln())).exp()
-        }
-    }
 
     /// The plain unscented prediction, with nothing of [`UkfState::predict`]'s structure:
     /// all `2N + 1` points `x ± √(N+λ)·Lⱼ` as full states (nalgebra's Cholesky), each

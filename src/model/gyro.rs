@@ -221,30 +221,9 @@ impl GyroInverse {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::test_rng::TestRng;
     use crate::model::units::{arcsec_to_rad, deg_to_rad};
     use approx::assert_relative_eq;
-
-    /// splitmix64 mapped to [lo, hi): deterministic test inputs.
-    struct TestRng(u64);
-
-    impl TestRng {
-        fn range(&mut self, lo: f64, hi: f64) -> f64 {
-            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            z ^= z >> 31;
-            lo + (hi - lo) * ((z >> 11) as f64 / (1u64 << 53) as f64)
-        }
-
-        fn angles(&mut self, scale_rad: f64) -> [f64; 3] {
-            [(); 3].map(|()| self.range(-scale_rad, scale_rad))
-        }
-
-        fn vector(&mut self, scale: f64) -> Vector3<f64> {
-            Vector3::from(self.angles(scale))
-        }
-    }
 
     #[test]
     fn m_matches_conventions_matrix() {

@@ -161,42 +161,9 @@ pub fn body_rate_between(from: &Rotation3<f64>, to: &Rotation3<f64>, dt_s: f64) 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::test_rng::TestRng;
     use crate::model::units::{arcsec_to_rad, deg_to_rad};
     use approx::assert_relative_eq;
-
-    /// splitmix64 mapped to [0, 1): deterministic test inputs.
-    struct TestRng(u64);
-
-    impl TestRng {
-        fn uniform(&mut self) -> f64 {
-            self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
-            let mut z = self.0;
-            z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
-            z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
-            z ^= z >> 31;
-            (z >> 11) as f64 / (1u64 << 53) as f64
-        }
-
-        fn range(&mut self, lo: f64, hi: f64) -> f64 {
-            lo + (hi - lo) * self.uniform()
-        }
-
-        fn attitude(&mut self) -> Attitude {
-            Attitude::new(
-                deg_to_rad(self.range(0.0, 360.0)),
-                deg_to_rad(self.range(-80.0, 80.0)),
-                deg_to_rad(self.range(-180.0, 180.0)),
-            )
-        }
-
-        fn vector(&mut self, scale: f64) -> Vector3<f64> {
-            Vector3::new(
-                self.range(-scale, scale),
-                self.range(-scale, scale),
-                self.range(-scale, scale),
-            )
-        }
-    }
 
     fn angles_at(attitude: &Attitude, rates: &EulerRates, dt_s: f64) -> Attitude {
         Attitude::new(

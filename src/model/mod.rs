@@ -4,5 +4,7 @@
 pub mod attitude;
 pub mod gyro;
 pub mod kinematics;
+#[cfg(test)]
+pub mod test_rng;
 pub mod time;
 pub mod units;
