@@ -345,6 +345,14 @@ pub fn compare(expected: &Measured, got: &Measured) -> Vec<Comparison> {
             unit,
         })
     };
+    // A count or a log time: compared exactly, the difference taken in integers (a log
+    // time in ns is beyond f64's 2⁵³).
+    macro_rules! exact {
+        ($name:expr, $e:expr, $g:expr, $unit:expr) => {{
+            let difference = ($g as i128 - $e as i128) as f64;
+            push($name, $e as f64, $g as f64, difference, 0.0, $unit)
+        }};
+    }
     let (e, g) = (&expected.reconstruct, &got.reconstruct);
     for (k, a, b) in [
         ("samples", e.samples, g.samples),
@@ -354,14 +362,7 @@ pub fn compare(expected: &Measured, got: &Measured) -> Vec<Comparison> {
         ("gaps", e.gaps, g.gaps),
         ("restarts", e.restarts, g.restarts),
     ] {
-        push(
-            format!("reconstruct.{k}"),
-            a as f64,
-            b as f64,
-            b as f64 - a as f64,
-            0.0,
-            "",
-        );
+        exact!(format!("reconstruct.{k}"), a, b, "");
     }
     for (k, e, g) in [
         (
@@ -395,33 +396,22 @@ pub fn compare(expected: &Measured, got: &Measured) -> Vec<Comparison> {
             ("n_throws", e.n_throws, g.n_throws),
             ("n_samples", e.n_samples, g.n_samples),
         ] {
-            push(
-                format!("{k}.{f}"),
-                a as f64,
-                b as f64,
-                b as f64 - a as f64,
-                0.0,
-                "",
-            );
+            exact!(format!("{k}.{f}"), a, b, "");
         }
     }
-    push(
+    exact!(
         "attitude.points".into(),
-        expected.attitude.len() as f64,
-        got.attitude.len() as f64,
-        got.attitude.len() as f64 - expected.attitude.len() as f64,
-        0.0,
-        "",
+        expected.attitude.len(),
+        got.attitude.len(),
+        ""
     );
     for (e, g) in expected.attitude.iter().zip(&got.attitude) {
         let at = format!("attitude[t={:.0} s]", e.t_s);
-        push(
+        exact!(
             format!("{at}.log_time_ns"),
-            e.log_time_ns as f64,
-            g.log_time_ns as f64,
-            g.log_time_ns as f64 - e.log_time_ns as f64,
-            0.0,
-            "ns",
+            e.log_time_ns,
+            g.log_time_ns,
+            "ns"
         );
         push(
             format!("{at}.dec"),
@@ -462,23 +452,19 @@ pub fn compare(expected: &Measured, got: &Measured) -> Vec<Comparison> {
             );
         }
     }
-    push(
+    exact!(
         "bias.points".into(),
-        expected.bias.len() as f64,
-        got.bias.len() as f64,
-        got.bias.len() as f64 - expected.bias.len() as f64,
-        0.0,
-        "",
+        expected.bias.len(),
+        got.bias.len(),
+        ""
     );
     for (e, g) in expected.bias.iter().zip(&got.bias) {
         let at = format!("bias[t={:.0} s]", e.t_s);
-        push(
+        exact!(
             format!("{at}.log_time_ns"),
-            e.log_time_ns as f64,
-            g.log_time_ns as f64,
-            g.log_time_ns as f64 - e.log_time_ns as f64,
-            0.0,
-            "ns",
+            e.log_time_ns,
+            g.log_time_ns,
+            "ns"
         );
         for i in 0..3 {
             for (f, a, b) in [
