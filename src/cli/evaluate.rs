@@ -131,6 +131,8 @@ pub struct SolutionPoint {
     pub attitude: Option<Attitude>,
     /// σ on the sky `[dec, ra·cos dec]`, rad.
     pub sigma_sky_rad: [f64; 2],
+    /// σ of roll, rad.
+    pub sigma_roll_rad: f64,
 }
 
 /// The logs read into plain values.
@@ -374,6 +376,7 @@ fn read_solutions(
                         )
                     }),
                     sigma_sky_rad: [m.sigma_dec_rad, m.sigma_ra_rad * m.dec_rad.cos()],
+                    sigma_roll_rad: m.sigma_roll_rad,
                 });
             }
             sources.push(format!("{} {topic}", file_name(log.path())));
@@ -439,6 +442,10 @@ pub fn load(args: &Args) -> Result<Loaded> {
         .iter()
         .map(|s| ((s.camera, s.time.0), s.sigma_sky_rad))
         .collect();
+    let roll_by_time: HashMap<(u32, u64), f64> = solutions
+        .iter()
+        .map(|s| ((s.camera, s.time.0), s.sigma_roll_rad))
+        .collect();
     let instrument_sigma = |camera: u32| -> Result<Option<f64>> {
         let Some((log, record)) = &instrument else {
             return Ok(None);
@@ -484,6 +491,9 @@ pub fn load(args: &Args) -> Result<Loaded> {
                 _ => None,
             },
             sigma_sc_rad,
+            forward_roll_rad: r.fwd_droll_rad,
+            backward_roll_rad: r.bwd_droll_rad,
+            sigma_sc_roll_rad: roll_by_time.get(&(r.camera, t.0)).copied(),
         });
     }
     let mut parts = Vec::new();
@@ -608,6 +618,7 @@ pub fn evaluate_logs(args: &Args) -> Result<Outcome> {
         errors: loaded.errors.as_deref(),
         residual_times: &loaded.residual_times,
         residuals: &loaded.residuals,
+        attitudes: Some(&loaded.reconstruction),
         theory: loaded.theory,
     };
     let evaluation = evaluate(&inputs, &options);

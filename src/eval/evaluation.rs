@@ -7,13 +7,14 @@ use crate::eval::metrics::{
     Confidence, Nees, ParentDifference, SkySigma, UkfEstimate, confidence, nees, parent_difference,
     ukf_estimate,
 };
+use crate::eval::six_state::{SixStateDifference, six_state_difference};
 use crate::eval::smoother::{TwoStateDifference, two_state_difference};
 use crate::eval::star_camera::{
     CurveOptions, GrowthModel, ResidualSample, StarCameraDifference, star_camera_difference,
 };
 use crate::eval::theory;
 use crate::eval::throws::{Throw, ThrowSelection, ThrowSummary, select_throws, summarise};
-use crate::model::attitude::SkyDifference;
+use crate::model::attitude::{Attitude, SkyDifference};
 use crate::model::time::Timestamp;
 use crate::model::units::arcsec_to_rad;
 
@@ -43,6 +44,9 @@ pub struct EvalInputs<'a> {
     /// Log times of the residuals the filter did not reject, with the residuals.
     pub residual_times: &'a [Timestamp],
     pub residuals: &'a [ResidualSample],
+    /// The reconstructed (averaged) attitude at `sample_times`: the motion the
+    /// six-state model ([`crate::eval::six_state`]) integrates.
+    pub attitudes: Option<&'a [Attitude]>,
     /// For the theory, when the instrument is known.
     pub theory: Option<TheoryInputs>,
 }
@@ -135,6 +139,8 @@ pub struct Evaluation {
     pub star_camera: Option<StarCameraDifference>,
     /// The star-camera difference on the two-state model (`eval::smoother`).
     pub two_state: Option<TwoStateDifference>,
+    /// The star-camera difference on the six-state model (`eval::six_state`).
+    pub six_state: Option<SixStateDifference>,
     /// Residuals left out as warm-up (forward, backward).
     pub warm_up_left_out: (usize, usize),
     pub theory: Option<Theory>,
@@ -258,6 +264,16 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
         inputs.sample_times,
         &throws,
     );
+    let six_state = inputs.attitudes.and_then(|attitudes| {
+        six_state_difference(
+            inputs.residual_times,
+            inputs.residuals,
+            &residuals,
+            inputs.sample_times,
+            attitudes,
+            &throws,
+        )
+    });
     let theory = inputs
         .theory
         .and_then(|t| theory_for(t, &samples_per_throw, &selection, star_camera.as_ref()));
@@ -304,6 +320,7 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
         ukf,
         star_camera,
         two_state,
+        six_state,
         warm_up_left_out,
         theory,
         map_domain,

@@ -220,6 +220,29 @@ pub struct StarCameraReport {
     pub cross_dec: DirectionCurves,
     /// The two-state model's figures (`eval::smoother`).
     pub two_state: Option<TwoStateReport>,
+    /// The six-state model's figures (`eval::six_state`): all three axes' residuals,
+    /// the motion, combined over the full state.
+    pub six_state: Option<SixStateReport>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SixStateReport {
+    /// The full-state combination, pooled and per axis.
+    pub rms_arcsec: f64,
+    pub dec_rms_arcsec: f64,
+    pub cross_dec_rms_arcsec: f64,
+    /// The same model combined over the three angles alone: pooled and per axis.
+    pub rms_angles_only_arcsec: f64,
+    pub dec_rms_angles_only_arcsec: f64,
+    pub cross_dec_rms_angles_only_arcsec: f64,
+    /// Fitted white angle noise and rate random walk per camera axis (x, y = boresight, z).
+    pub a_arcsec2_per_s: [f64; 3],
+    pub q_arcsec2_per_s3: [f64; 3],
+    pub nll: f64,
+    pub evaluations: usize,
+    pub n_residuals: usize,
+    pub n_throws: usize,
+    pub n_samples: usize,
 }
 
 /// One axis of the two-state model.
@@ -357,6 +380,24 @@ impl Report {
                     dec: axis_model_report(&m.dec),
                     cross_dec: axis_model_report(&m.cross_dec),
                 }),
+                six_state: e.six_state.as_ref().map(|m| {
+                    let a2 = crate::model::units::rad_to_arcsec(1.0).powi(2);
+                    SixStateReport {
+                        rms_arcsec: arcsec(m.rms.pooled_rad),
+                        dec_rms_arcsec: arcsec(m.rms.dec_rad),
+                        cross_dec_rms_arcsec: arcsec(m.rms.cross_dec_rad),
+                        rms_angles_only_arcsec: arcsec(m.rms_angles_only.pooled_rad),
+                        dec_rms_angles_only_arcsec: arcsec(m.rms_angles_only.dec_rad),
+                        cross_dec_rms_angles_only_arcsec: arcsec(m.rms_angles_only.cross_dec_rad),
+                        a_arcsec2_per_s: m.a_rad2_per_s.map(|v| v * a2),
+                        q_arcsec2_per_s3: m.q_rad2_per_s3.map(|v| v * a2),
+                        nll: m.nll,
+                        evaluations: m.evaluations,
+                        n_residuals: m.n_residuals,
+                        n_throws: m.n_throws,
+                        n_samples: m.n_samples,
+                    }
+                }),
                 dec: DirectionCurves {
                     forward: curve_report(&sc.dec.forward),
                     backward: curve_report(&sc.dec.backward),
@@ -459,6 +500,23 @@ impl Report {
                 .unwrap_or_else(missing),
             "11.7″ / 13.8″ sims, 25″ flight".into(),
         ]);
+        if let Some(m) = self
+            .star_camera_difference
+            .as_ref()
+            .and_then(|s| s.six_state.as_ref())
+        {
+            rows.push([
+                "star-camera, six-state model".into(),
+                format!(
+                    "{:.2}″ (Dec {:.2}″, xDec {:.2}″) [angles only {:.2}″]",
+                    m.rms_arcsec,
+                    m.dec_rms_arcsec,
+                    m.cross_dec_rms_arcsec,
+                    m.rms_angles_only_arcsec
+                ),
+                "(the residuals, combined as reconstruct averages)".into(),
+            ]);
+        }
         rows.push([
             "UKF estimate (eq. 3)".into(),
             self.ukf_estimate

@@ -474,6 +474,7 @@ mod tests {
                 forward: (k > 0).then_some((40.0, [0.0; 2])),
                 backward: (k < n - 1).then_some((40.0, [0.0; 2])),
                 sigma_sc_rad: [sc; 2],
+                ..ResidualSample::default()
             })
             .collect();
         let (t, solutions) = model_solutions(&times, &raw, &raw, 0);

@@ -82,6 +82,11 @@ pub struct ResidualSample {
     pub backward: Option<(f64, [f64; 2])>,
     /// The solution's own σ `[dec, cross-dec]`, rad.
     pub sigma_sc_rad: [f64; 2],
+    /// The roll residuals (solution minus forward / backward prediction), rad, and the
+    /// solution's own roll σ: read by [`crate::eval::six_state`] only.
+    pub forward_roll_rad: Option<f64>,
+    pub backward_roll_rad: Option<f64>,
+    pub sigma_sc_roll_rad: Option<f64>,
 }
 
 /// One residual on one axis in one direction.
@@ -814,6 +819,7 @@ mod tests {
                     forward: Some((i.t_s, [i.d_rad, -i.d_rad])),
                     backward: Some((i.t_s, [i.d_rad, i.d_rad])),
                     sigma_sc_rad: [SIGMA_SC; 2],
+                    ..ResidualSample::default()
                 })
             })
             .collect();

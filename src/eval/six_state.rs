@@ -1,0 +1,798 @@
+//! The star-camera difference on a six-state model of the reconstruction's errors,
+//! identified from the residuals of all three axes (Dec, cross-Dec and roll) and
+//! combined as `reconstruct` averages its passes: by inverse covariance over the full
+//! state (three angles, three gyro rate errors), averaged over the selected throws at
+//! their own lengths.
+//!
+//! **Why another estimate beside eq. 4.** Eq. 4 is the error of a per-axis average of
+//! two independent angle errors. `reconstruct` averages the full 6-state covariance:
+//! the roll and the gyro biases inform the pointing through their correlations, and on
+//! the LD motion they do a lot — a roll error at one solution becomes a pointing error
+//! in proportion to the angle travelled since (a rotation about the boresight that is
+//! fixed on the sky stops being one when the boresight moves), and a rate error about
+//! the scan axis moves cross-Dec and roll together. [`crate::eval::smoother`]'s
+//! two-state model sees the bias but not the roll or the motion. This model sees both.
+//!
+//! **The model** (only what the flight log gives: the residuals, the solutions' σ's
+//! and the reconstructed attitude — never the truth):
+//!
+//! - the state is the reconstruction's attitude error ε as a small rotation in the
+//!   equatorial frame (`A_est = exp(ε×)·A_true`) and the gyro rate error β in the camera
+//!   frame; with `A(t)` the reconstructed camera-to-equatorial rotation,
+//!   `ε' = A(t)·(β + n)`, `β' = w`: `n` white (per camera axis, `a_i` rad²/s: gyro white
+//!   noise and whatever grows like it), `w` a random walk (per camera axis, `q_i`
+//!   rad²/s³: bias drift and what grows like it). `A(t)` is the log's own averaged
+//!   attitude at every sample, so the motion is the flight's: the transition and the
+//!   process noise between two solutions are integrals over the samples between them;
+//! - a solution measures ε through the Jacobian of the residual `(dDec, dxDec, droll)`
+//!   (Euler roll, as the residuals topic writes it, so its `tan dec` coupling to Δra is
+//!   included) at the solution's attitude, with its own σ's;
+//! - forward and backward model Kalman filters over the solutions the filter used
+//!   predict each residual's 3 × 3 covariance; the six `a_i`, `q_i` are the maximum
+//!   likelihood fit of those to the residual vectors (Gaussian, all three axes jointly,
+//!   so their cross-correlations count; warm-up residuals are not counted but the model
+//!   passes run through them as the filter did), by Nelder–Mead in log space from the
+//!   best isotropic law on a grid;
+//! - at every sample of a selected throw the two model passes are combined over the
+//!   full state by inverse covariance (`P = P_F − P_F·(P_F + P_B)⁻¹·P_F`), and the
+//!   pointing variances are the Dec and cross-Dec rows of the Jacobian through the
+//!   angle block; eq. 3 is their mean over the samples. The same combination over the
+//!   three angles alone is kept beside it (what `"combination": "angles"` should show).
+//!
+//! With an isotropic white noise, no drift and a boresight that does not move, the
+//! pointing part decouples and this is appendix A (tested).
+//!
+//! What it cannot represent: errors that are neither white nor a random-walk bias —
+//! residual gain and misalignment errors after calibration, which grow with the rate,
+//! not with time. The fit absorbs them into `a` and `q` as best it can.
+
+use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
+
+use crate::eval::metrics::AxisRms;
+use crate::eval::star_camera::ResidualSample;
+use crate::eval::throws::Throw;
+use crate::model::attitude::{Attitude, sky_difference};
+use crate::model::time::Timestamp;
+
+type M6 = SMatrix<f64, 6, 6>;
+type V6 = SVector<f64, 6>;
+type M36 = SMatrix<f64, 3, 6>;
+
+/// The model filter's prior: (0.1 rad)² on each angle, (100″/s)² on each rate error.
+const PRIOR_ANGLE_RAD2: f64 = 1e-2;
+const PRIOR_RATE_RAD2_S2: f64 = 2.35e-7;
+
+fn prior() -> M6 {
+    let mut p = M6::zeros();
+    for i in 0..3 {
+        p[(i, i)] = PRIOR_ANGLE_RAD2;
+        p[(i + 3, i + 3)] = PRIOR_RATE_RAD2_S2;
+    }
+    p
+}
+
+/// Integrals over the samples between two times, with `C(v) = ∫ A` from the start:
+/// `l` the length, `c = C(end)`, `w[i] = ∫ aᵢ·aᵢᵀ` (aᵢ = A's column i),
+/// `s0[i] = ∫ cᵢ`, `s1[i] = ∫ cᵢ·cᵢᵀ` (cᵢ = C's column i). Exact for A constant on each
+/// sample's piece.
+#[derive(Copy, Clone, Debug, PartialEq)]
+struct Sums {
+    l: f64,
+    c: Matrix3<f64>,
+    w: [Matrix3<f64>; 3],
+    s0: [Vector3<f64>; 3],
+    s1: [Matrix3<f64>; 3],
+}
+
+impl Sums {
+    fn zero() -> Self {
+        Sums {
+            l: 0.0,
+            c: Matrix3::zeros(),
+            w: [Matrix3::zeros(); 3],
+            s0: [Vector3::zeros(); 3],
+            s1: [Matrix3::zeros(); 3],
+        }
+    }
+
+    /// A piece of length `h` with the rotation `a` held.
+    fn add(&mut self, a: &Matrix3<f64>, h: f64) {
+        if h <= 0.0 {
+            return;
+        }
+        let (h2, h3) = (h * h / 2.0, h * h * h / 3.0);
+        for i in 0..3 {
+            let ai: Vector3<f64> = a.column(i).into();
+            let ci: Vector3<f64> = self.c.column(i).into();
+            self.w[i] += ai * ai.transpose() * h;
+            self.s0[i] += ci * h + ai * h2;
+            self.s1[i] += ci * ci.transpose() * h
+                + (ci * ai.transpose() + ai * ci.transpose()) * h2
+                + ai * ai.transpose() * h3;
+        }
+        self.c += a * h;
+        self.l += h;
+    }
+}
+
+/// The transition over `[s, e]` forward (`e` from `s`) or backward (`s` from `e`):
+/// `[[I, ±ΔC], [0, I]]`, and the process noise per parameter (white axes 0–2, drift
+/// axes 3–5). `start` holds the sums from the interval's start to `s`, `total` to `e`.
+fn step(start: &Sums, total: &Sums, forward: bool) -> (Matrix3<f64>, [M6; 6]) {
+    let dc = total.c - start.c;
+    let l = total.l - start.l;
+    let mut q = [M6::zeros(); 6];
+    for i in 0..3 {
+        let w = total.w[i] - start.w[i];
+        q[i].fixed_view_mut::<3, 3>(0, 0).copy_from(&w);
+        let ds0 = total.s0[i] - start.s0[i];
+        let ds1 = total.s1[i] - start.s1[i];
+        let (qee, qeb) = if forward {
+            // ∫ (c_e − c_v)(c_e − c_v)ᵀ dv and ∫ (c_e − c_v) dv.
+            let ce: Vector3<f64> = total.c.column(i).into();
+            (
+                ce * ce.transpose() * l - ce * ds0.transpose() - ds0 * ce.transpose() + ds1,
+                ce * l - ds0,
+            )
+        } else {
+            // ∫ (c_v − c_s)(c_v − c_s)ᵀ dv and −∫ (c_v − c_s) dv.
+            let cs: Vector3<f64> = start.c.column(i).into();
+            (
+                ds1 - cs * ds0.transpose() - ds0 * cs.transpose() + cs * cs.transpose() * l,
+                -(ds0 - cs * l),
+            )
+        };
+        let m = &mut q[i + 3];
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&qee);
+        m.fixed_view_mut::<3, 1>(0, 3 + i).copy_from(&qeb);
+        m.fixed_view_mut::<1, 3>(3 + i, 0)
+            .copy_from(&qeb.transpose());
+        m[(3 + i, 3 + i)] = l;
+    }
+    (if forward { dc } else { -dc }, q)
+}
+
+/// `Φ·P·Φᵀ + Σ θ_p·Q_p` with `Φ = [[I, c], [0, I]]`.
+fn propagate(p: &M6, c: &Matrix3<f64>, q: &[M6; 6], theta: &[f64; 6]) -> M6 {
+    let mut phi = M6::identity();
+    phi.fixed_view_mut::<3, 3>(0, 3).copy_from(c);
+    let mut out = phi * p * phi.transpose();
+    for (qp, t) in q.iter().zip(theta) {
+        out += qp * *t;
+    }
+    out
+}
+
+/// The residual's Jacobian `∂(dDec, dxDec, droll)/∂ε` at `attitude`, numerically
+/// (central differences of [`sky_difference`], so the Euler roll is as the topic's).
+pub fn residual_jacobian(attitude: &Attitude) -> Matrix3<f64> {
+    const H: f64 = 1e-6;
+    let a = attitude.equatorial_from_camera();
+    let mut j = Matrix3::zeros();
+    for m in 0..3 {
+        let mut e = Vector3::zeros();
+        e[m] = H;
+        let plus = Attitude::from_equatorial_from_camera(&(Rotation3::new(e) * a));
+        let minus = Attitude::from_equatorial_from_camera(&(Rotation3::new(-e) * a));
+        let (dp, dm) = (
+            sky_difference(&plus, attitude),
+            sky_difference(&minus, attitude),
+        );
+        j[(0, m)] = (dp.ddec_rad - dm.ddec_rad) / (2.0 * H);
+        j[(1, m)] = (dp.dxdec_rad - dm.dxdec_rad) / (2.0 * H);
+        j[(2, m)] = (dp.droll_rad - dm.droll_rad) / (2.0 * H);
+    }
+    j
+}
+
+/// The pointing rows `∂dDec/∂ε = p × n̂`, `∂dxDec/∂ε = p × ê` (p the boresight, n̂
+/// north, ê east), in closed form.
+pub fn pointing_rows(attitude: &Attitude) -> [Vector3<f64>; 2] {
+    let (s_ra, c_ra) = attitude.ra_rad.sin_cos();
+    let (s_dec, c_dec) = attitude.dec_rad.sin_cos();
+    let p = Vector3::new(c_ra * c_dec, s_ra * c_dec, s_dec);
+    let north = Vector3::new(-s_dec * c_ra, -s_dec * s_ra, c_dec);
+    let east = Vector3::new(-s_ra, c_ra, 0.0);
+    [p.cross(&north), p.cross(&east)]
+}
+
+/// One solution as the model sees it.
+#[derive(Copy, Clone, Debug, PartialEq)]
+struct Solution {
+    time: Timestamp,
+    h: Matrix3<f64>,
+    r: Vector3<f64>,
+    forward: Option<Vector3<f64>>,
+    backward: Option<Vector3<f64>>,
+    forward_start: bool,
+    backward_start: bool,
+}
+
+/// The attitude samples the motion is read from.
+struct Motion<'a> {
+    times: &'a [Timestamp],
+    attitudes: &'a [Attitude],
+}
+
+impl Motion<'_> {
+    /// Calls `f(j, piece_start, rotation, length)` for each sample piece of
+    /// `[t0, t1)`: the first from `t0` with the last sample at or before it, then one per
+    /// sample `j` in `(t0, t1)` (the throw's samples, in order).
+    fn pieces(
+        &self,
+        t0: Timestamp,
+        t1: Timestamp,
+        mut f: impl FnMut(Option<usize>, &Matrix3<f64>, f64),
+    ) {
+        let n = self.times.len();
+        if n == 0 {
+            return;
+        }
+        let first = self.times.partition_point(|&t| t <= t0);
+        let matrix = |j: usize| *self.attitudes[j].equatorial_from_camera().matrix();
+        let next = |j: usize| if j < n { self.times[j].min(t1) } else { t1 };
+        // From t0 to the first sample after it, with the sample at or before t0.
+        let a = matrix(first.saturating_sub(1).min(n - 1));
+        f(None, &a, next(first).seconds_since(t0).max(0.0));
+        let mut j = first;
+        while j < n && self.times[j] < t1 {
+            let a = matrix(j);
+            f(
+                Some(j),
+                &a,
+                next(j + 1).seconds_since(self.times[j]).max(0.0),
+            );
+            j += 1;
+        }
+    }
+
+    fn sums(&self, t0: Timestamp, t1: Timestamp) -> Sums {
+        let mut s = Sums::zero();
+        self.pieces(t0, t1, |_, a, h| s.add(a, h));
+        s
+    }
+
+    fn attitude_at(&self, t: Timestamp) -> Option<&Attitude> {
+        let k = self.times.partition_point(|&s| s <= t);
+        self.attitudes.get(k.saturating_sub(1))
+    }
+}
+
+/// The model between consecutive solutions: the sums, and the forward and backward
+/// transitions with their process-noise bases.
+struct Interval {
+    sums: Sums,
+    forward: (Matrix3<f64>, [M6; 6]),
+    backward: (Matrix3<f64>, [M6; 6]),
+}
+
+/// The model passes: posteriors after each solution, and the negative log-likelihood
+/// of the residual vectors counted.
+struct Passes {
+    forward: Vec<M6>,
+    backward: Vec<M6>,
+    nll: f64,
+}
+
+fn update(p: &M6, h3: &Matrix3<f64>, r: &Vector3<f64>, d: Option<&Vector3<f64>>) -> (M6, f64) {
+    let mut h = M36::zeros();
+    h.fixed_view_mut::<3, 3>(0, 0).copy_from(h3);
+    let s = h * p * h.transpose() + Matrix3::from_diagonal(r);
+    let Some(chol) = s.cholesky() else {
+        return (*p, f64::INFINITY);
+    };
+    let nll = d.map_or(0.0, |d| {
+        let ln_det: f64 = 2.0 * (0..3).map(|i| chol.l()[(i, i)].ln()).sum::<f64>();
+        0.5 * (ln_det + d.dot(&chol.solve(d)))
+    });
+    // K = P·Hᵀ·S⁻¹; Joseph form.
+    let k = (chol.solve(&(h * p))).transpose();
+    let ikh = M6::identity() - k * h;
+    let post = ikh * p * ikh.transpose() + k * Matrix3::from_diagonal(r) * k.transpose();
+    (0.5 * (post + post.transpose()), nll)
+}
+
+fn passes(solutions: &[Solution], intervals: &[Interval], theta: &[f64; 6]) -> Passes {
+    let n = solutions.len();
+    let (mut forward, mut backward) = (vec![prior(); n], vec![prior(); n]);
+    let mut nll = 0.0;
+    let mut p = prior();
+    for (i, sol) in solutions.iter().enumerate() {
+        if i > 0 && !sol.forward_start {
+            let (c, q) = &intervals[i - 1].forward;
+            p = propagate(&p, c, q, theta);
+        } else {
+            p = prior();
+        }
+        let (post, term) = update(&p, &sol.h, &sol.r, sol.forward.as_ref());
+        nll += term;
+        p = post;
+        forward[i] = post;
+    }
+    for i in (0..n).rev() {
+        let sol = &solutions[i];
+        if i + 1 < n && !sol.backward_start {
+            let (c, q) = &intervals[i].backward;
+            p = propagate(&p, c, q, theta);
+        } else {
+            p = prior();
+        }
+        let (post, term) = update(&p, &sol.h, &sol.r, sol.backward.as_ref());
+        nll += term;
+        p = post;
+        backward[i] = post;
+    }
+    Passes {
+        forward,
+        backward,
+        nll,
+    }
+}
+
+/// The log-space bounds of the fit: a in [1e-4, 1e5] ″²/s, q in [1e-12, 1e3] ″²/s³.
+const LN_ARCSEC2: f64 = -24.388_376_424_862_617; // ln((π/648000)²)
+const LN_A: (f64, f64) = (
+    -9.210_340_371_976_184 + LN_ARCSEC2,
+    11.512_925_464_970_229 + LN_ARCSEC2,
+);
+const LN_Q: (f64, f64) = (
+    -27.631_021_115_928_547 + LN_ARCSEC2,
+    6.907_755_278_982_137 + LN_ARCSEC2,
+);
+
+fn clamp_params(x: &[f64; 6]) -> [f64; 6] {
+    let mut y = *x;
+    for (i, v) in y.iter_mut().enumerate() {
+        let (lo, hi) = if i < 3 { LN_A } else { LN_Q };
+        *v = v.clamp(lo, hi);
+    }
+    y
+}
+
+/// Nelder–Mead on `f` from `start` with initial steps `step` (standard coefficients),
+/// until the simplex's values agree to `1e-7` or `max_evaluations`. Returns the best
+/// point, its value and the evaluations used.
+fn nelder_mead(
+    f: &mut dyn FnMut(&[f64; 6]) -> f64,
+    start: [f64; 6],
+    step: f64,
+    max_evaluations: usize,
+) -> ([f64; 6], f64, usize) {
+    let mut evaluations = 0;
+    let mut eval = |x: &[f64; 6], evaluations: &mut usize| {
+        *evaluations += 1;
+        let v = f(x);
+        if v.is_finite() { v } else { f64::INFINITY }
+    };
+    let mut simplex: Vec<([f64; 6], f64)> = Vec::with_capacity(7);
+    simplex.push((start, eval(&start, &mut evaluations)));
+    for i in 0..6 {
+        let mut x = start;
+        x[i] += step;
+        simplex.push((x, eval(&x, &mut evaluations)));
+    }
+    while evaluations < max_evaluations {
+        simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+        let (best, worst) = (simplex[0].1, simplex[6].1);
+        if (worst - best).abs() < 1e-7 {
+            break;
+        }
+        let mut centroid = [0.0; 6];
+        for (x, _) in &simplex[..6] {
+            for k in 0..6 {
+                centroid[k] += x[k] / 6.0;
+            }
+        }
+        let towards = |t: f64| {
+            let mut y = [0.0; 6];
+            for k in 0..6 {
+                y[k] = centroid[k] + t * (simplex[6].0[k] - centroid[k]);
+            }
+            y
+        };
+        let reflected = towards(-1.0);
+        let fr = eval(&reflected, &mut evaluations);
+        if fr < simplex[0].1 {
+            let expanded = towards(-2.0);
+            let fe = eval(&expanded, &mut evaluations);
+            simplex[6] = if fe < fr {
+                (expanded, fe)
+            } else {
+                (reflected, fr)
+            };
+        } else if fr < simplex[5].1 {
+            simplex[6] = (reflected, fr);
+        } else {
+            let contracted = if fr < simplex[6].1 {
+                towards(-0.5)
+            } else {
+                towards(0.5)
+            };
+            let fc = eval(&contracted, &mut evaluations);
+            if fc < fr.min(simplex[6].1) {
+                simplex[6] = (contracted, fc);
+            } else {
+                let x0 = simplex[0].0;
+                for point in simplex.iter_mut().skip(1) {
+                    for (v, &best) in point.0.iter_mut().zip(&x0) {
+                        *v = best + 0.5 * (*v - best);
+                    }
+                    point.1 = eval(&point.0, &mut evaluations);
+                }
+            }
+        }
+    }
+    simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
+    (simplex[0].0, simplex[0].1, evaluations)
+}
+
+/// The six-state star-camera difference.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct SixStateDifference {
+    /// The full-state combination (as `reconstruct` averages), rad.
+    pub rms: AxisRms,
+    /// The same model combined over the three angles alone, rad.
+    pub rms_angles_only: AxisRms,
+    /// White angle noise per camera axis (x, y = boresight, z), rad²/s.
+    pub a_rad2_per_s: [f64; 3],
+    /// Rate random walk per camera axis, rad²/s³.
+    pub q_rad2_per_s3: [f64; 3],
+    /// The fit's negative log-likelihood and the evaluations it took.
+    pub nll: f64,
+    pub evaluations: usize,
+    /// Residual vectors fitted (forward and backward).
+    pub n_residuals: usize,
+    pub n_throws: usize,
+    pub n_samples: usize,
+}
+
+/// The model fitted to `solutions`: the parameters (log), the NLL and evaluations.
+fn fit(solutions: &[Solution], intervals: &[Interval]) -> ([f64; 6], f64, usize) {
+    let theta = |x: &[f64; 6]| {
+        let x = clamp_params(x);
+        x.map(f64::exp)
+    };
+    let mut nll = |x: &[f64; 6]| passes(solutions, intervals, &theta(x)).nll;
+    // The best isotropic law on a 13 × 13 grid, then all six free.
+    const N: usize = 13;
+    let at = |r: (f64, f64), k: usize| r.0 + (r.1 - r.0) * k as f64 / (N - 1) as f64;
+    let (mut best, mut best_value, mut evaluations) = ([0.0; 6], f64::INFINITY, 0);
+    for i in 0..N {
+        for j in 0..N {
+            let (u, v) = (at(LN_A, i), at(LN_Q, j));
+            let x = [u, u, u, v, v, v];
+            let value = nll(&x);
+            evaluations += 1;
+            if value < best_value {
+                (best, best_value) = (x, value);
+            }
+        }
+    }
+    // Two rounds: a restart from the best point guards against a collapsed simplex.
+    for step in [1.0, 0.3] {
+        let (x, value, used) = nelder_mead(&mut nll, best, step, 3000);
+        evaluations += used;
+        if value <= best_value {
+            (best, best_value) = (clamp_params(&x), value);
+        }
+    }
+    (best, best_value, evaluations)
+}
+
+/// Fits the model to the residuals and averages its full-state combination over the
+/// samples of `throws`. `raw` are the residuals as the filter wrote them (a missing
+/// forward residual marks a pass start), `counted` with the warm-up left out, both at
+/// `residual_times`; `attitudes` the reconstruction at `sample_times`. None without
+/// roll residuals and σ's on every residual counted, or without throws.
+pub fn six_state_difference(
+    residual_times: &[Timestamp],
+    raw: &[ResidualSample],
+    counted: &[ResidualSample],
+    sample_times: &[Timestamp],
+    attitudes: &[Attitude],
+    throws: &[Throw],
+) -> Option<SixStateDifference> {
+    if attitudes.len() != sample_times.len() || sample_times.is_empty() {
+        return None;
+    }
+    let motion = Motion {
+        times: sample_times,
+        attitudes,
+    };
+    let mut order: Vec<usize> =
+        (0..residual_times.len().min(raw.len()).min(counted.len())).collect();
+    order.sort_by_key(|&k| residual_times[k]);
+    let mut solutions = Vec::with_capacity(order.len());
+    for &k in &order {
+        let (r, c) = (&raw[k], &counted[k]);
+        let sigma_roll = r.sigma_sc_roll_rad?;
+        let vector = |d: [f64; 2], roll: Option<f64>| roll.map(|x| Vector3::new(d[0], d[1], x));
+        let forward = match c.forward {
+            Some((_, d)) => Some(vector(d, r.forward_roll_rad)?),
+            None => None,
+        };
+        let backward = match c.backward {
+            Some((_, d)) => Some(vector(d, r.backward_roll_rad)?),
+            None => None,
+        };
+        let time = residual_times[k];
+        solutions.push(Solution {
+            time,
+            h: residual_jacobian(motion.attitude_at(time)?),
+            r: Vector3::new(
+                r.sigma_sc_rad[0].powi(2),
+                r.sigma_sc_rad[1].powi(2),
+                sigma_roll.powi(2),
+            ),
+            forward,
+            backward,
+            forward_start: r.forward.is_none(),
+            backward_start: r.backward.is_none(),
+        });
+    }
+    let n_residuals = solutions
+        .iter()
+        .map(|s| usize::from(s.forward.is_some()) + usize::from(s.backward.is_some()))
+        .sum();
+    if n_residuals == 0 || throws.is_empty() {
+        return None;
+    }
+    let intervals: Vec<Interval> = solutions
+        .windows(2)
+        .map(|w| {
+            let sums = motion.sums(w[0].time, w[1].time);
+            let zero = Sums::zero();
+            Interval {
+                forward: step(&zero, &sums, true),
+                backward: step(&zero, &sums, false),
+                sums,
+            }
+        })
+        .collect();
+    let (x, nll, evaluations) = fit(&solutions, &intervals);
+    let theta = x.map(f64::exp);
+    let p = passes(&solutions, &intervals, &theta);
+    let times: Vec<Timestamp> = solutions.iter().map(|s| s.time).collect();
+    let (mut full, mut angles) = ([0.0; 2], [0.0; 2]);
+    let (mut n, mut n_throws) = (0, 0);
+    for throw in throws {
+        let Some(i) = times.partition_point(|&t| t <= throw.start).checked_sub(1) else {
+            continue;
+        };
+        if i + 1 >= times.len() || times[i] != throw.start || times[i + 1] != throw.end {
+            continue;
+        }
+        let range = throw.sample_range(sample_times);
+        if range.is_empty() {
+            continue;
+        }
+        n_throws += 1;
+        let total = &intervals[i].sums;
+        let (pf0, pb0) = (&p.forward[i], &p.backward[i + 1]);
+        let mut partial = Sums::zero();
+        motion.pieces(throw.start, throw.end, |j, a, h| {
+            if let Some(j) = j.filter(|j| range.contains(j)) {
+                let (cf, qf) = step(&Sums::zero(), &partial, true);
+                let (cb, qb) = step(&partial, total, false);
+                let pf = propagate(pf0, &cf, &qf, &theta);
+                let pb = propagate(pb0, &cb, &qb, &theta);
+                let rows = pointing_rows(&attitudes[j]);
+                if let Some((v_full, v_angles)) = combined(&pf, &pb, &rows) {
+                    for axis in 0..2 {
+                        full[axis] += v_full[axis];
+                        angles[axis] += v_angles[axis];
+                    }
+                    n += 1;
+                }
+            }
+            partial.add(a, h);
+        });
+    }
+    Some(SixStateDifference {
+        rms: AxisRms::from_sums(full[0], full[1], n)?,
+        rms_angles_only: AxisRms::from_sums(angles[0], angles[1], n)?,
+        a_rad2_per_s: [theta[0], theta[1], theta[2]],
+        q_rad2_per_s3: [theta[3], theta[4], theta[5]],
+        nll,
+        evaluations,
+        n_residuals,
+        n_throws,
+        n_samples: n,
+    })
+}
+
+/// The pointing variances `hᵀ·P·h` (Dec, cross-Dec rows) of the inverse-covariance
+/// combination of `pf` and `pb`, over the full state and over the angles alone.
+fn combined(pf: &M6, pb: &M6, rows: &[Vector3<f64>; 2]) -> Option<([f64; 2], [f64; 2])> {
+    let full = (pf + pb).cholesky()?;
+    let pf3: Matrix3<f64> = pf.fixed_view::<3, 3>(0, 0).into();
+    let pb3: Matrix3<f64> = pb.fixed_view::<3, 3>(0, 0).into();
+    let angles = (pf3 + pb3).cholesky()?;
+    let (mut v_full, mut v_angles) = ([0.0; 2], [0.0; 2]);
+    for (axis, h) in rows.iter().enumerate() {
+        let own = h.dot(&(pf3 * h));
+        let u: V6 = pf.fixed_view::<6, 3>(0, 0) * h;
+        v_full[axis] = (own - u.dot(&full.solve(&u))).max(0.0);
+        let u3 = pf3 * h;
+        v_angles[axis] = (own - u3.dot(&angles.solve(&u3))).max(0.0);
+    }
+    Some((v_full, v_angles))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::eval::theory::appendix_a_rms_rad;
+    use crate::model::units::arcsec_to_rad;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn the_closed_form_pointing_rows_are_the_residual_jacobian() {
+        for (ra, dec, roll) in [(0.3, -0.7, 0.2), (2.0, 0.4, -1.1), (5.5, -1.2, 3.0)] {
+            let attitude = Attitude::new(ra, dec, roll);
+            let j = residual_jacobian(&attitude);
+            let rows = pointing_rows(&attitude);
+            for (axis, row) in rows.iter().enumerate() {
+                for m in 0..3 {
+                    assert_relative_eq!(j[(axis, m)], row[m], epsilon = 1e-7);
+                }
+            }
+            // A rotation about the boresight is pure roll.
+            let p = attitude.boresight();
+            let about_boresight = j * p;
+            assert_relative_eq!(about_boresight[0], 0.0, epsilon = 1e-7);
+            assert_relative_eq!(about_boresight[1], 0.0, epsilon = 1e-7);
+            assert_relative_eq!(about_boresight[2].abs(), 1.0, epsilon = 1e-6);
+        }
+    }
+
+    #[test]
+    fn sums_of_a_constant_rotation_are_the_closed_form_integrals() {
+        // A = I held over 10 s in 0.5 s pieces: C = 10·I, ∫cᵢ = 50·eᵢ, ∫cᵢcᵢᵀ = (1000/3)·eᵢeᵢᵀ.
+        let mut s = Sums::zero();
+        for _ in 0..20 {
+            s.add(&Matrix3::identity(), 0.5);
+        }
+        assert_relative_eq!(s.c, Matrix3::identity() * 10.0, epsilon = 1e-12);
+        for i in 0..3 {
+            let mut e = Vector3::zeros();
+            e[i] = 1.0;
+            assert_relative_eq!(s.s0[i], e * 50.0, epsilon = 1e-9);
+            assert_relative_eq!(s.s1[i], e * e.transpose() * (1000.0 / 3.0), epsilon = 1e-9);
+            assert_relative_eq!(s.w[i], e * e.transpose() * 10.0, epsilon = 1e-12);
+        }
+        // The forward drift noise over 10 s: q·T³/3 on the angle, q·T²/2 angle–rate, q·T.
+        let (c, q) = step(&Sums::zero(), &s, true);
+        assert_relative_eq!(c, Matrix3::identity() * 10.0, epsilon = 1e-12);
+        assert_relative_eq!(q[3][(0, 0)], 1000.0 / 3.0, epsilon = 1e-9);
+        assert_relative_eq!(q[3][(0, 3)], 50.0, epsilon = 1e-9);
+        assert_relative_eq!(q[3][(3, 3)], 10.0, epsilon = 1e-12);
+        // Backward: the same magnitudes, the angle–rate term of the other sign.
+        let (cb, qb) = step(&Sums::zero(), &s, false);
+        assert_relative_eq!(cb, -Matrix3::identity() * 10.0, epsilon = 1e-12);
+        assert_relative_eq!(qb[3][(0, 0)], 1000.0 / 3.0, epsilon = 1e-9);
+        assert_relative_eq!(qb[3][(0, 3)], -50.0, epsilon = 1e-9);
+    }
+
+    /// A flight at a fixed attitude sampled at `rate` Hz with solutions every 40 s and
+    /// residuals of exactly ±the model's predicted σ (deterministic, both signs), for
+    /// white noise `a` on every axis and no drift.
+    fn still_flight(
+        n_solutions: usize,
+        rate: f64,
+        a: f64,
+        sc: f64,
+        sc_roll: f64,
+    ) -> (
+        Vec<Timestamp>,
+        Vec<ResidualSample>,
+        Vec<Timestamp>,
+        Vec<Attitude>,
+    ) {
+        let start = Timestamp(1_356_739_200_000_000_000);
+        let at = |s: f64| Timestamp(start.0 + (s * 1e9).round() as u64);
+        let duration = 40.0 * (n_solutions - 1) as f64;
+        let n_samples = (duration * rate) as usize + 1;
+        let sample_times: Vec<Timestamp> = (0..n_samples).map(|k| at(k as f64 / rate)).collect();
+        let attitude = Attitude::new(1.0, -0.6, 0.4);
+        let attitudes = vec![attitude; n_samples];
+        let times: Vec<Timestamp> = (0..n_solutions).map(|k| at(40.0 * k as f64)).collect();
+        // Residuals from the model itself so that their sample covariance is the
+        // predicted one: the predicted S's eigen-directions, ±√λ alternating.
+        let motion = Motion {
+            times: &sample_times,
+            attitudes: &attitudes,
+        };
+        let h = residual_jacobian(&attitude);
+        let r = Vector3::new(sc * sc, sc * sc, sc_roll * sc_roll);
+        let theta = [a, a, a, 0.0, 0.0, 0.0];
+        let sums = motion.sums(times[0], times[1]);
+        let fwd = step(&Sums::zero(), &sums, true);
+        let bwd = step(&Sums::zero(), &sums, false);
+        // One eigen-direction of S per residual in turn, ±√(3λ): over six residuals
+        // the mean of d·dᵀ is S.
+        let draw = |s: &Matrix3<f64>, k: usize| {
+            let e = s.symmetric_eigen();
+            let m = k % 3;
+            let sign = if (k / 3).is_multiple_of(2) { 1.0 } else { -1.0 };
+            e.eigenvectors.column(m) * (sign * (3.0 * e.eigenvalues[m].max(0.0)).sqrt())
+        };
+        let mut forward = vec![None; n_solutions];
+        let mut backward = vec![None; n_solutions];
+        let mut p = prior();
+        for (k, residual) in forward.iter_mut().enumerate() {
+            if k > 0 {
+                p = propagate(&p, &fwd.0, &fwd.1, &theta);
+                let mut hh = M36::zeros();
+                hh.fixed_view_mut::<3, 3>(0, 0).copy_from(&h);
+                let s = hh * p * hh.transpose() + Matrix3::from_diagonal(&r);
+                *residual = Some(draw(&s, k));
+            }
+            p = update(&p, &h, &r, None).0;
+        }
+        p = prior();
+        for k in (0..n_solutions).rev() {
+            if k + 1 < n_solutions {
+                p = propagate(&p, &bwd.0, &bwd.1, &theta);
+                let mut hh = M36::zeros();
+                hh.fixed_view_mut::<3, 3>(0, 0).copy_from(&h);
+                let s = hh * p * hh.transpose() + Matrix3::from_diagonal(&r);
+                backward[k] = Some(draw(&s, k + 1));
+            }
+            p = update(&p, &h, &r, None).0;
+        }
+        let residuals = (0..n_solutions)
+            .map(|k| ResidualSample {
+                forward: forward[k].map(|d: Vector3<f64>| (40.0, [d[0], d[1]])),
+                backward: backward[k].map(|d: Vector3<f64>| (40.0, [d[0], d[1]])),
+                sigma_sc_rad: [sc; 2],
+                forward_roll_rad: forward[k].map(|d| d[2]),
+                backward_roll_rad: backward[k].map(|d| d[2]),
+                sigma_sc_roll_rad: Some(sc_roll),
+            })
+            .collect();
+        (times, residuals, sample_times, attitudes)
+    }
+
+    #[test]
+    fn white_noise_at_a_fixed_attitude_fits_and_combines_to_appendix_a() {
+        // σθ0 = 0.4″ at 20 Hz (a = σθ0²·f), σsc 1.5″, roll 48″: the boresight does
+        // not move, so the pointing decouples from the roll; with no drift the fit
+        // finds a and the full-state combination is appendix A for the samples of
+        // the middle throws.
+        let rate = 20.0;
+        let sigma_theta0 = arcsec_to_rad(0.4 * (100.16_f64 / rate).sqrt());
+        let a = sigma_theta0 * sigma_theta0 * rate;
+        let (sc, sc_roll) = (arcsec_to_rad(1.5), arcsec_to_rad(48.0));
+        let n = 121;
+        let (times, residuals, samples, attitudes) = still_flight(n, rate, a, sc, sc_roll);
+        let throws: Vec<Throw> = (20..100)
+            .map(|k| Throw {
+                index: k,
+                start: times[k],
+                end: times[k + 1],
+                length_s: 40.0,
+            })
+            .collect();
+        let six = six_state_difference(
+            &times, &residuals, &residuals, &samples, &attitudes, &throws,
+        )
+        .expect("estimate");
+        assert_eq!(six.n_throws, 80);
+        assert_eq!(six.n_residuals, 2 * (n - 1));
+        // The two pointing axes are fitted to a few per cent (the roll axis's noise
+        // hides under the 48″ solutions).
+        let p = attitudes[0].boresight();
+        for (m, value) in six.a_rad2_per_s.iter().enumerate() {
+            let mut e = Vector3::zeros();
+            e[m] = 1.0;
+            let along_boresight = (attitudes[0].equatorial_from_camera() * e).dot(&p).abs();
+            if along_boresight < 0.5 {
+                assert_relative_eq!(*value, a, max_relative = 0.05);
+            }
+        }
+        let want = appendix_a_rms_rad(40.0 * rate, sigma_theta0, sc);
+        assert_relative_eq!(six.rms.pooled_rad, want, max_relative = 0.03);
+        assert_relative_eq!(six.rms_angles_only.pooled_rad, want, max_relative = 0.03);
+    }
+}
