@@ -868,10 +868,19 @@ fn write_the_figures_to_look_at() {
     println!("figures in {}", dir.display());
 }
 
-/// Simulates 6 h of `preset` (seed 4), reconstructs it with the real filter (`extra`
+/// The pooled RMS figures of one evaluation, ″.
+#[derive(Copy, Clone)]
+struct Figures {
+    parent: f64,
+    eq4: f64,
+    two_state: f64,
+    six_state: f64,
+}
+
+/// Simulates 6 h of `preset` (`seed`), reconstructs it with the real filter (`extra`
 /// flags, e.g. `--calibrate`) and evaluates with `--throw-tolerance 5`, all through the
-/// binary: `(parent, star-camera eq. 4, two-state)` pooled RMS, ″.
-fn six_hours_through_the_filter(preset: &str, extra: &[&str]) -> (f64, f64, f64) {
+/// binary.
+fn six_hours_through_the_filter(preset: &str, seed: &str, extra: &[&str]) -> Figures {
     let dir = temp_dir();
     let path = |name: &str| dir.path().join(name).to_str().expect("utf-8").to_string();
     let (flight, recon, json) = (path("flight.mcap"), path("recon.mcap"), path("eval.json"));
@@ -891,7 +900,7 @@ fn six_hours_through_the_filter(preset: &str, extra: &[&str]) -> (f64, f64, f64)
         "--duration",
         "6h",
         "--seed",
-        "4",
+        seed,
         "-o",
         &flight,
     ]);
@@ -913,11 +922,26 @@ fn six_hours_through_the_filter(preset: &str, extra: &[&str]) -> (f64, f64, f64)
         serde_json::from_slice(&std::fs::read(&json).expect("report")).expect("json");
     let f = |v: &serde_json::Value| v.as_f64().expect("a number");
     let sc = &report["star_camera_difference"];
-    (
-        f(&report["parent_difference"]["rms_arcsec"]),
-        f(&sc["rms_arcsec"]),
-        f(&sc["two_state"]["rms_arcsec"]),
-    )
+    Figures {
+        parent: f(&report["parent_difference"]["rms_arcsec"]),
+        eq4: f(&sc["rms_arcsec"]),
+        two_state: f(&sc["two_state"]["rms_arcsec"]),
+        six_state: f(&sc["six_state"]["rms_arcsec"]),
+    }
+}
+
+/// Issue #5's 10 % on the six-state estimate (`star_camera_difference.six_state`), which
+/// combines the residuals' model as `reconstruct` averages. Measured (6 h, ±5 s, 247 /
+/// 206 / 247 throws): white noise seed 4 10.95″ vs parent 10.40″ (+5.2 %), seed 5
+/// 10.90″ vs 10.54″ (+3.4 %), full noise seed 4 calibrated 12.60″ vs 11.48″ (+9.7 %).
+fn assert_six_state_within_10_percent(preset: &str, figures: &Figures) {
+    let Figures {
+        parent, six_state, ..
+    } = *figures;
+    assert!(
+        relative(six_state, parent) < 0.10,
+        "{preset}: six-state {six_state:.2}″ vs parent difference {parent:.2}″"
+    );
 }
 
 /// Issue #5 on the real filter, white noise. Measured on seed 4: parent 10.40″, eq. 4
@@ -929,25 +953,48 @@ fn six_hours_through_the_filter(preset: &str, extra: &[&str]) -> (f64, f64, f64)
 #[test]
 #[ignore = "acceptance: 6 h white-noise flight through simulate, reconstruct, evaluate"]
 fn six_hours_white_noise_through_the_filter_star_camera_within_12_percent() {
-    let (parent, eq4, two_state) = six_hours_through_the_filter("white-noise", &[]);
+    let figures = six_hours_through_the_filter("white-noise", "4", &[]);
+    let Figures {
+        parent,
+        eq4,
+        two_state,
+        ..
+    } = figures;
     for (name, value) in [("eq. 4", eq4), ("two-state", two_state)] {
         assert!(
             value >= parent && relative(value, parent) < 0.12,
             "{name} {value:.2}″ vs parent difference {parent:.2}″"
         );
     }
+    assert_six_state_within_10_percent("white noise, seed 4", &figures);
 }
 
-/// Issue #5 on the real filter, full noise, calibrated. The 10 % is NOT reached (seed 4,
+/// The six-state estimate on a second white-noise seed.
+#[test]
+#[ignore = "acceptance: 6 h white-noise flight (seed 5) through simulate, reconstruct, evaluate"]
+fn six_hours_white_noise_seed_5_six_state_within_10_percent() {
+    let figures = six_hours_through_the_filter("white-noise", "5", &[]);
+    assert_six_state_within_10_percent("white noise, seed 5", &figures);
+}
+
+/// Issue #5 on the real filter, full noise, calibrated. Eq. 4 does NOT reach 10 % (seed 4,
 /// measured: parent 11.48″, eq. 4 16.55″, two-state 15.61″): `reconstruct` averages the
 /// full state and uses the roll–cross-Dec correlation, which eq. 4 of two independent
 /// angle errors cannot see even with the true curves (14.17″; examples/
-/// star_camera_diagnostic.rs). What is asserted is what holds: both figures are upper
-/// bounds of the parent difference, the two-state one the tighter.
+/// star_camera_diagnostic.rs). Asserted: both are upper bounds of the parent difference,
+/// the two-state one the tighter; and the six-state estimate, which models what eq. 4
+/// cannot, is within 10 % (12.60″, +9.7 %: at the edge).
 #[test]
 #[ignore = "acceptance: 6 h full-noise flight through simulate, reconstruct --calibrate, evaluate"]
 fn six_hours_full_noise_through_the_filter_star_camera_is_a_conservative_bound() {
-    let (parent, eq4, two_state) = six_hours_through_the_filter("full-noise", &["--calibrate"]);
+    let figures = six_hours_through_the_filter("full-noise", "4", &["--calibrate"]);
+    let Figures {
+        parent,
+        eq4,
+        two_state,
+        ..
+    } = figures;
+    assert_six_state_within_10_percent("full noise, seed 4, calibrated", &figures);
     assert!(
         two_state >= parent,
         "two-state {two_state:.2}″ vs {parent:.2}″"
