@@ -330,7 +330,7 @@ fn passes(solutions: &[Solution], intervals: &[Interval], theta: &[f64; 6]) -> P
 }
 
 /// The log-space bounds of the fit: a in [1e-4, 1e5] ″²/s, q in [1e-12, 1e3] ″²/s³.
-const LN_ARCSEC2: f64 = -24.388_376_424_862_617; // ln((π/648000)²)
+const LN_ARCSEC2: f64 = -24.473_832_178_970_024; // ln((π/648000)²)
 const LN_A: (f64, f64) = (
     -9.210_340_371_976_184 + LN_ARCSEC2,
     11.512_925_464_970_229 + LN_ARCSEC2,
@@ -468,12 +468,34 @@ fn fit(solutions: &[Solution], intervals: &[Interval]) -> ([f64; 6], f64, usize)
             }
         }
     }
-    // Two rounds: a restart from the best point guards against a collapsed simplex.
-    for step in [1.0, 0.3] {
-        let (x, value, used) = nelder_mead(&mut nll, best, step, 3000);
-        evaluations += used;
-        if value <= best_value {
-            (best, best_value) = (clamp_params(&x), value);
+    // Cycles of Nelder–Mead restarts from the best point with shrinking simplices and
+    // a scan of each parameter alone over its whole range, until a cycle no longer
+    // improves the likelihood. One Nelder–Mead run stalls on the ridges where a white
+    // and a drifting term trade, or where a term goes to its bound (measured on a 6 h
+    // white-noise flight: ΔNLL 2.0 left after two runs, the estimate 2.6 % higher).
+    for _ in 0..8 {
+        let before = best_value;
+        for step in [1.0, 0.3, 0.1] {
+            let (x, value, used) = nelder_mead(&mut nll, best, step, 3000);
+            evaluations += used;
+            if value < best_value {
+                (best, best_value) = (clamp_params(&x), value);
+            }
+        }
+        for k in 0..6 {
+            let range = if k < 3 { LN_A } else { LN_Q };
+            for i in 0..N {
+                let mut x = best;
+                x[k] = at(range, i);
+                let value = nll(&x);
+                evaluations += 1;
+                if value < best_value {
+                    (best, best_value) = (x, value);
+                }
+            }
+        }
+        if before - best_value < 1e-6 {
+            break;
         }
     }
     (best, best_value, evaluations)
@@ -644,6 +666,16 @@ mod tests {
             assert_relative_eq!(about_boresight[1], 0.0, epsilon = 1e-7);
             assert_relative_eq!(about_boresight[2].abs(), 1.0, epsilon = 1e-6);
         }
+    }
+
+    #[test]
+    fn the_bounds_are_in_arcsec() {
+        assert_relative_eq!(LN_ARCSEC2, arcsec_to_rad(1.0).powi(2).ln(), epsilon = 1e-12);
+        assert_relative_eq!(
+            crate::eval::smoother::LN_ARCSEC2,
+            LN_ARCSEC2,
+            epsilon = 1e-15
+        );
     }
 
     #[test]

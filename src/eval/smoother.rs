@@ -162,7 +162,7 @@ pub struct AxisModel {
 }
 
 /// The log-space bounds of the fit: a in [1e-4, 1e5] ″²/s, q in [1e-12, 1e3] ″²/s³.
-const LN_ARCSEC2: f64 = -24.388_376_424_862_617; // ln((π/648000)²)
+pub(crate) const LN_ARCSEC2: f64 = -24.473_832_178_970_024; // ln((π/648000)²)
 const LN_A: (f64, f64) = (
     -9.210_340_371_976_184 + LN_ARCSEC2,
     11.512_925_464_970_229 + LN_ARCSEC2,

@@ -32,8 +32,8 @@
 //! (`star_camera_difference.six_state`): all three axes' residuals (roll too) through a
 //! model of the attitude error and the gyro rate error moved by the log's own motion,
 //! combined over the full state — the one that models what the table below says eq. 4
-//! misses (white noise seeds 4 and 5: 10.95″ and 10.90″, +5.2 % and +3.4 %; full noise
-//! seed 4, calibrated: 12.60″, +9.7 %).
+//! misses (white noise seeds 4 and 5: 10.67″ and 10.79″, +2.6 % and +2.4 %; full noise,
+//! calibrated, seed 4: 12.60″, +9.7 %; seed 5: 13.40″ against 12.14″, +10.4 %).
 //!
 //! **How far it is from the parent difference, and why** (6 h LD flights, seed 4,
 //! `--throw-tolerance 5`, 247 throws; decomposed with the truth by

@@ -932,8 +932,9 @@ fn six_hours_through_the_filter(preset: &str, seed: &str, extra: &[&str]) -> Fig
 
 /// Issue #5's 10 % on the six-state estimate (`star_camera_difference.six_state`), which
 /// combines the residuals' model as `reconstruct` averages. Measured (6 h, ±5 s, 247 /
-/// 206 / 247 throws): white noise seed 4 10.95″ vs parent 10.40″ (+5.2 %), seed 5
-/// 10.90″ vs 10.54″ (+3.4 %), full noise seed 4 calibrated 12.60″ vs 11.48″ (+9.7 %).
+/// 206 / 247 throws): white noise seed 4 10.67″ vs parent 10.40″ (+2.6 %), seed 5
+/// 10.79″ vs 10.54″ (+2.4 %), full noise seed 4 calibrated 12.60″ vs 11.48″ (+9.7 %; on
+/// seed 5, not asserted, 13.40″ vs 12.14″, +10.4 %: full noise sits at the edge).
 fn assert_six_state_within_10_percent(preset: &str, figures: &Figures) {
     let Figures {
         parent, six_state, ..
@@ -983,7 +984,7 @@ fn six_hours_white_noise_seed_5_six_state_within_10_percent() {
 /// angle errors cannot see even with the true curves (14.17″; examples/
 /// star_camera_diagnostic.rs). Asserted: both are upper bounds of the parent difference,
 /// the two-state one the tighter; and the six-state estimate, which models what eq. 4
-/// cannot, is within 10 % (12.60″, +9.7 %: at the edge).
+/// cannot, is within 10 % (12.60″, +9.7 %: at the edge; seed 5 is +10.4 %).
 #[test]
 #[ignore = "acceptance: 6 h full-noise flight through simulate, reconstruct --calibrate, evaluate"]
 fn six_hours_full_noise_through_the_filter_star_camera_is_a_conservative_bound() {
