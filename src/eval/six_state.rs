@@ -594,12 +594,10 @@ pub fn six_state_difference(
         let mut partial = Sums::zero();
         motion.pieces(throw.start, throw.end, |j, a, h| {
             if let Some(j) = j.filter(|j| range.contains(j)) {
-                let (cf, qf) = step(&Sums::zero(), &partial, true);
-                let (cb, qb) = step(&partial, total, false);
-                let pf = propagate(pf0, &cf, &qf, &theta);
-                let pb = propagate(pb0, &cb, &qb, &theta);
                 let rows = pointing_rows(&attitudes[j]);
-                if let Some((v_full, v_angles)) = combined(&pf, &pb, &rows) {
+                if let Some((v_full, v_angles)) =
+                    combined_within(pf0, pb0, &partial, total, &theta, &rows)
+                {
                     for axis in 0..2 {
                         full[axis] += v_full[axis];
                         angles[axis] += v_angles[axis];
@@ -621,6 +619,24 @@ pub fn six_state_difference(
         n_throws,
         n_samples: n,
     })
+}
+
+/// The combination at a time inside an interval: the forward posterior `pf0` at its
+/// start and the backward one `pb0` at its end moved there (`partial` the sums from the
+/// start to that time, `total` over the interval).
+fn combined_within(
+    pf0: &M6,
+    pb0: &M6,
+    partial: &Sums,
+    total: &Sums,
+    theta: &[f64; 6],
+    rows: &[Vector3<f64>; 2],
+) -> Option<([f64; 2], [f64; 2])> {
+    let (cf, qf) = step(&Sums::zero(), partial, true);
+    let (cb, qb) = step(partial, total, false);
+    let pf = propagate(pf0, &cf, &qf, theta);
+    let pb = propagate(pb0, &cb, &qb, theta);
+    combined(&pf, &pb, rows)
 }
 
 /// The pointing variances `hᵀ·P·h` (Dec, cross-Dec rows) of the inverse-covariance
@@ -704,6 +720,131 @@ mod tests {
         assert_relative_eq!(cb, -Matrix3::identity() * 10.0, epsilon = 1e-12);
         assert_relative_eq!(qb[3][(0, 0)], 1000.0 / 3.0, epsilon = 1e-9);
         assert_relative_eq!(qb[3][(0, 3)], -50.0, epsilon = 1e-9);
+    }
+
+    #[test]
+    fn the_combination_on_a_moving_boresight_is_the_smoother_of_the_same_model() {
+        // A boresight sweeping 0.57°/s in ra and nodding in dec, the roll turning; white
+        // noise and drift on each camera axis; solutions every 40 s. The forward /
+        // backward combination at a sample inside a throw must equal the
+        // Rauch–Tung–Striebel smoother of the same model, which uses the forward
+        // transitions only (so the backward pass's process noise is checked too).
+        let rate = 10.0;
+        let start = Timestamp(1_356_739_200_000_000_000);
+        let at = |s: f64| Timestamp(start.0 + (s * 1e9).round() as u64);
+        let n_samples = 3601;
+        let sample_times: Vec<Timestamp> = (0..n_samples).map(|k| at(k as f64 / rate)).collect();
+        let attitudes: Vec<Attitude> = (0..n_samples)
+            .map(|k| {
+                let t = k as f64 / rate;
+                Attitude::new(
+                    0.3 + 0.01 * t,
+                    -0.7 + 0.2 * (0.05 * t).sin(),
+                    0.3 + 0.002 * t,
+                )
+            })
+            .collect();
+        let motion = Motion {
+            times: &sample_times,
+            attitudes: &attitudes,
+        };
+        let arcsec2 = arcsec_to_rad(1.0).powi(2);
+        let theta = [
+            16.0 * arcsec2,
+            9.0 * arcsec2,
+            25.0 * arcsec2,
+            1e-3 * arcsec2,
+            5e-3 * arcsec2,
+            2e-3 * arcsec2,
+        ];
+        let r = Vector3::new(2.25 * arcsec2, 2.25 * arcsec2, 48.0 * 48.0 * arcsec2);
+        let solution_times: Vec<Timestamp> = (0..10).map(|k| at(40.0 * k as f64)).collect();
+        let h: Vec<Matrix3<f64>> = solution_times
+            .iter()
+            .map(|&t| residual_jacobian(motion.attitude_at(t).expect("attitude")))
+            .collect();
+        // Forward and backward passes as the method runs them.
+        let solutions: Vec<Solution> = solution_times
+            .iter()
+            .zip(&h)
+            .enumerate()
+            .map(|(k, (&time, h))| Solution {
+                time,
+                h: *h,
+                r,
+                forward: None,
+                backward: None,
+                forward_start: k == 0,
+                backward_start: k == 9,
+            })
+            .collect();
+        let intervals: Vec<Interval> = solution_times
+            .windows(2)
+            .map(|w| {
+                let sums = motion.sums(w[0], w[1]);
+                Interval {
+                    forward: step(&Sums::zero(), &sums, true),
+                    backward: step(&Sums::zero(), &sums, false),
+                    sums,
+                }
+            })
+            .collect();
+        let p = passes(&solutions, &intervals, &theta);
+        // The sample at 177.3 s, inside the throw 160–200 s.
+        let j = 1773;
+        let node = sample_times[j];
+        let partial = motion.sums(solution_times[4], node);
+        let rows = pointing_rows(&attitudes[j]);
+        let (full, angles) = combined_within(
+            &p.forward[4],
+            &p.backward[5],
+            &partial,
+            &intervals[4].sums,
+            &theta,
+            &rows,
+        )
+        .expect("positive definite");
+        // RTS over the nodes: the solutions and the sample (no measurement there).
+        let mut nodes: Vec<(Timestamp, Option<usize>)> =
+            (0..10).map(|k| (solution_times[k], Some(k))).collect();
+        nodes.insert(5, (node, None));
+        let (mut prior_p, mut post_p, mut phis) = (Vec::new(), Vec::new(), Vec::new());
+        let mut cov = prior();
+        for (i, &(t, k)) in nodes.iter().enumerate() {
+            if i > 0 {
+                let (c, q) = step(&Sums::zero(), &motion.sums(nodes[i - 1].0, t), true);
+                let mut phi = M6::identity();
+                phi.fixed_view_mut::<3, 3>(0, 3).copy_from(&c);
+                phis.push(phi);
+                cov = propagate(&cov, &c, &q, &theta);
+            }
+            prior_p.push(cov);
+            if let Some(k) = k {
+                cov = update(&cov, &h[k], &r, None).0;
+            }
+            post_p.push(cov);
+        }
+        let mut smoothed = post_p[nodes.len() - 1];
+        for i in (0..nodes.len() - 1).rev() {
+            let g =
+                post_p[i] * phis[i].transpose() * prior_p[i + 1].try_inverse().expect("inverse");
+            smoothed = post_p[i] + g * (smoothed - prior_p[i + 1]) * g.transpose();
+            if i == 5 {
+                break;
+            }
+        }
+        let angle: Matrix3<f64> = smoothed.fixed_view::<3, 3>(0, 0).into();
+        for axis in 0..2 {
+            let want = rows[axis].dot(&(angle * rows[axis]));
+            assert_relative_eq!(full[axis], want, max_relative = 1e-4);
+            // The roll and the rates inform the pointing: the angles alone do worse.
+            assert!(
+                angles[axis] > full[axis] * 1.001,
+                "{axis}: {} vs {}",
+                angles[axis],
+                full[axis]
+            );
+        }
     }
 
     /// A flight at a fixed attitude sampled at `rate` Hz with solutions every 40 s and
