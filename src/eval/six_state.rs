@@ -43,8 +43,29 @@
 //! pointing part decouples and this is appendix A (tested).
 //!
 //! What it cannot represent: errors that are neither white nor a random-walk bias —
+//! the full-noise preset's power-law (1/f-like) gyro noise and magnetic pickup, and
 //! residual gain and misalignment errors after calibration, which grow with the rate,
 //! not with time. The fit absorbs them into `a` and `q` as best it can.
+//!
+//! **Measured** (6 h LD flights, `--throw-tolerance 5`, `gyrostar simulate --preset P
+//! --duration 6h --seed S`, `reconstruct` (`--calibrate` for full noise), `evaluate
+//! --truth`; pooled RMS):
+//!
+//! | flight | throws | parent | eq. 4 | two-state | six-state | six-state, angles only |
+//! |---|---|---|---|---|---|---|
+//! | white noise, seed 4 | 247 | 10.40″ | 11.40″ | 11.29″ | 10.67″ (+2.6 %) | 10.77″ |
+//! | white noise, seed 5 | 206 | 10.54″ | 11.60″ | 11.57″ | 10.79″ (+2.4 %) | 10.86″ |
+//! | full noise, seed 4 | 247 | 11.48″ | 16.55″ | 15.61″ | 12.60″ (+9.7 %) | 14.26″ |
+//! | full noise, seed 5 | 206 | 12.14″ | 17.80″ | 16.67″ | 13.40″ (+10.4 %) | 14.74″ |
+//!
+//! On white noise the fitted white levels of the two pointing axes are 14.6–18.4 ″²/s
+//! against the configured 16.0 (σθ0 = 0.4″ at 100.16 Hz). On full noise they come out
+//! 20–27 ″²/s: the power-law noise between solutions is neither white nor a random-walk
+//! bias, and the likelihood, which sees the residuals only near the turnarounds (≈ 35–45
+//! s), splits it toward the white term, which overstates the error mid-throw. Pinning
+//! the white level to the configured 16 ″²/s instead (not done: the likelihood prefers
+//! the free fit by 1.7 and 3.5) gives 11.14″ (−2.9 %) and 11.17″ (−8.0 %): the truth
+//! lies between, and full noise sits at the edge of issue #5's 10 % either way.
 
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
