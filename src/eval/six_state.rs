@@ -535,111 +535,186 @@ pub fn six_state_difference(
     attitudes: &[Attitude],
     throws: &[Throw],
 ) -> Option<SixStateDifference> {
-    if attitudes.len() != sample_times.len() || sample_times.is_empty() {
+    let model = Model::new(residual_times, raw, counted, sample_times, attitudes)?;
+    if throws.is_empty() {
         return None;
     }
-    let motion = Motion {
-        times: sample_times,
+    let (x, nll, evaluations) = fit(&model.solutions, &model.intervals);
+    model.combine(x.map(f64::exp), nll, evaluations, throws)
+}
+
+/// The same model with given noise levels instead of fitted ones (`a` rad²/s and `q`
+/// rad²/s³ per camera axis): with the levels `reconstruct` itself assumed (the
+/// instrument record's gyro noise) it is the filter's own claim, which checks the model
+/// against the filter's covariance (tests/integration/evaluate.rs).
+#[allow(clippy::too_many_arguments)]
+pub fn six_state_with_noise(
+    residual_times: &[Timestamp],
+    residuals: &[ResidualSample],
+    sample_times: &[Timestamp],
+    attitudes: &[Attitude],
+    throws: &[Throw],
+    a_rad2_per_s: [f64; 3],
+    q_rad2_per_s3: [f64; 3],
+) -> Option<SixStateDifference> {
+    let model = Model::new(
+        residual_times,
+        residuals,
+        residuals,
+        sample_times,
         attitudes,
-    };
-    let mut order: Vec<usize> =
-        (0..residual_times.len().min(raw.len()).min(counted.len())).collect();
-    order.sort_by_key(|&k| residual_times[k]);
-    let mut solutions = Vec::with_capacity(order.len());
-    for &k in &order {
-        let (r, c) = (&raw[k], &counted[k]);
-        let sigma_roll = r.sigma_sc_roll_rad?;
-        let vector = |d: [f64; 2], roll: Option<f64>| roll.map(|x| Vector3::new(d[0], d[1], x));
-        let forward = match c.forward {
-            Some((_, d)) => Some(vector(d, r.forward_roll_rad)?),
-            None => None,
-        };
-        let backward = match c.backward {
-            Some((_, d)) => Some(vector(d, r.backward_roll_rad)?),
-            None => None,
-        };
-        let time = residual_times[k];
-        solutions.push(Solution {
-            time,
-            h: residual_jacobian(motion.attitude_at(time)?),
-            r: Vector3::new(
-                r.sigma_sc_rad[0].powi(2),
-                r.sigma_sc_rad[1].powi(2),
-                sigma_roll.powi(2),
-            ),
-            forward,
-            backward,
-            forward_start: r.forward.is_none(),
-            backward_start: r.backward.is_none(),
-        });
-    }
-    let n_residuals = solutions
-        .iter()
-        .map(|s| usize::from(s.forward.is_some()) + usize::from(s.backward.is_some()))
-        .sum();
-    if n_residuals == 0 || throws.is_empty() {
-        return None;
-    }
-    let intervals: Vec<Interval> = solutions
-        .windows(2)
-        .map(|w| {
-            let sums = motion.sums(w[0].time, w[1].time);
-            let zero = Sums::zero();
-            Interval {
-                forward: step(&zero, &sums, true),
-                backward: step(&zero, &sums, false),
-                sums,
-            }
-        })
-        .collect();
-    let (x, nll, evaluations) = fit(&solutions, &intervals);
-    let theta = x.map(f64::exp);
-    let p = passes(&solutions, &intervals, &theta);
-    let times: Vec<Timestamp> = solutions.iter().map(|s| s.time).collect();
-    let (mut full, mut angles) = ([0.0; 2], [0.0; 2]);
-    let (mut n, mut n_throws) = (0, 0);
-    for throw in throws {
-        let Some(i) = times.partition_point(|&t| t <= throw.start).checked_sub(1) else {
-            continue;
-        };
-        if i + 1 >= times.len() || times[i] != throw.start || times[i + 1] != throw.end {
-            continue;
+    )?;
+    let theta = [
+        a_rad2_per_s[0],
+        a_rad2_per_s[1],
+        a_rad2_per_s[2],
+        q_rad2_per_s3[0],
+        q_rad2_per_s3[1],
+        q_rad2_per_s3[2],
+    ];
+    let nll = passes(&model.solutions, &model.intervals, &theta).nll;
+    model.combine(theta, nll, 0, throws)
+}
+
+/// The solutions and intervals of one flight, with the motion they were read from.
+struct Model<'a> {
+    motion: Motion<'a>,
+    solutions: Vec<Solution>,
+    intervals: Vec<Interval>,
+    n_residuals: usize,
+}
+
+impl<'a> Model<'a> {
+    fn new(
+        residual_times: &[Timestamp],
+        raw: &[ResidualSample],
+        counted: &[ResidualSample],
+        sample_times: &'a [Timestamp],
+        attitudes: &'a [Attitude],
+    ) -> Option<Self> {
+        if attitudes.len() != sample_times.len() || sample_times.is_empty() {
+            return None;
         }
-        let range = throw.sample_range(sample_times);
-        if range.is_empty() {
-            continue;
+        let motion = Motion {
+            times: sample_times,
+            attitudes,
+        };
+        let mut order: Vec<usize> =
+            (0..residual_times.len().min(raw.len()).min(counted.len())).collect();
+        order.sort_by_key(|&k| residual_times[k]);
+        let mut solutions = Vec::with_capacity(order.len());
+        for &k in &order {
+            let (r, c) = (&raw[k], &counted[k]);
+            let sigma_roll = r.sigma_sc_roll_rad?;
+            let vector = |d: [f64; 2], roll: Option<f64>| roll.map(|x| Vector3::new(d[0], d[1], x));
+            let forward = match c.forward {
+                Some((_, d)) => Some(vector(d, r.forward_roll_rad)?),
+                None => None,
+            };
+            let backward = match c.backward {
+                Some((_, d)) => Some(vector(d, r.backward_roll_rad)?),
+                None => None,
+            };
+            let time = residual_times[k];
+            solutions.push(Solution {
+                time,
+                h: residual_jacobian(motion.attitude_at(time)?),
+                r: Vector3::new(
+                    r.sigma_sc_rad[0].powi(2),
+                    r.sigma_sc_rad[1].powi(2),
+                    sigma_roll.powi(2),
+                ),
+                forward,
+                backward,
+                forward_start: r.forward.is_none(),
+                backward_start: r.backward.is_none(),
+            });
         }
-        n_throws += 1;
-        let total = &intervals[i].sums;
-        let (pf0, pb0) = (&p.forward[i], &p.backward[i + 1]);
-        let mut partial = Sums::zero();
-        motion.pieces(throw.start, throw.end, |j, a, h| {
-            if let Some(j) = j.filter(|j| range.contains(j)) {
-                let rows = pointing_rows(&attitudes[j]);
-                if let Some((v_full, v_angles)) =
-                    combined_within(pf0, pb0, &partial, total, &theta, &rows)
-                {
-                    for axis in 0..2 {
-                        full[axis] += v_full[axis];
-                        angles[axis] += v_angles[axis];
-                    }
-                    n += 1;
+        let n_residuals = solutions
+            .iter()
+            .map(|s| usize::from(s.forward.is_some()) + usize::from(s.backward.is_some()))
+            .sum();
+        if n_residuals == 0 {
+            return None;
+        }
+        let intervals: Vec<Interval> = solutions
+            .windows(2)
+            .map(|w| {
+                let sums = motion.sums(w[0].time, w[1].time);
+                let zero = Sums::zero();
+                Interval {
+                    forward: step(&zero, &sums, true),
+                    backward: step(&zero, &sums, false),
+                    sums,
                 }
-            }
-            partial.add(a, h);
-        });
+            })
+            .collect();
+        Some(Model {
+            motion,
+            solutions,
+            intervals,
+            n_residuals,
+        })
     }
-    Some(SixStateDifference {
-        rms: AxisRms::from_sums(full[0], full[1], n)?,
-        rms_angles_only: AxisRms::from_sums(angles[0], angles[1], n)?,
-        a_rad2_per_s: [theta[0], theta[1], theta[2]],
-        q_rad2_per_s3: [theta[3], theta[4], theta[5]],
-        nll,
-        evaluations,
-        n_residuals,
-        n_throws,
-        n_samples: n,
-    })
+
+    /// Eq. 3 over the samples of `throws` of the model with noise levels `theta`.
+    fn combine(
+        &self,
+        theta: [f64; 6],
+        nll: f64,
+        evaluations: usize,
+        throws: &[Throw],
+    ) -> Option<SixStateDifference> {
+        let (motion, solutions, intervals) = (&self.motion, &self.solutions, &self.intervals);
+        let (sample_times, attitudes) = (motion.times, motion.attitudes);
+        let n_residuals = self.n_residuals;
+        let p = passes(solutions, intervals, &theta);
+        let times: Vec<Timestamp> = solutions.iter().map(|s| s.time).collect();
+        let (mut full, mut angles) = ([0.0; 2], [0.0; 2]);
+        let (mut n, mut n_throws) = (0, 0);
+        for throw in throws {
+            let Some(i) = times.partition_point(|&t| t <= throw.start).checked_sub(1) else {
+                continue;
+            };
+            if i + 1 >= times.len() || times[i] != throw.start || times[i + 1] != throw.end {
+                continue;
+            }
+            let range = throw.sample_range(sample_times);
+            if range.is_empty() {
+                continue;
+            }
+            n_throws += 1;
+            let total = &intervals[i].sums;
+            let (pf0, pb0) = (&p.forward[i], &p.backward[i + 1]);
+            let mut partial = Sums::zero();
+            motion.pieces(throw.start, throw.end, |j, a, h| {
+                if let Some(j) = j.filter(|j| range.contains(j)) {
+                    let rows = pointing_rows(&attitudes[j]);
+                    if let Some((v_full, v_angles)) =
+                        combined_within(pf0, pb0, &partial, total, &theta, &rows)
+                    {
+                        for axis in 0..2 {
+                            full[axis] += v_full[axis];
+                            angles[axis] += v_angles[axis];
+                        }
+                        n += 1;
+                    }
+                }
+                partial.add(a, h);
+            });
+        }
+        Some(SixStateDifference {
+            rms: AxisRms::from_sums(full[0], full[1], n)?,
+            rms_angles_only: AxisRms::from_sums(angles[0], angles[1], n)?,
+            a_rad2_per_s: [theta[0], theta[1], theta[2]],
+            q_rad2_per_s3: [theta[3], theta[4], theta[5]],
+            nll,
+            evaluations,
+            n_residuals,
+            n_throws,
+            n_samples: n,
+        })
+    }
 }
 
 /// The combination at a time inside an interval: the forward posterior `pf0` at its
