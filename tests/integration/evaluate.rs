@@ -1005,3 +1005,75 @@ fn six_hours_full_noise_through_the_filter_star_camera_is_a_conservative_bound()
         "eq. 4 {eq4:.2}″ vs two-state {two_state:.2}″"
     );
 }
+
+/// The six-state model is the reconstruction's own error model: run at the noise levels
+/// `reconstruct` assumed (the instrument record's gyro white noise and bias random walk)
+/// on the log's residual times and motion, its full-state combination must give the
+/// UKF estimate — the real filter's covariance, averaged the same way — back. Checks
+/// the motion (roll → pointing), the Euler-roll Jacobian and the combination against the
+/// filter, independently of the fit. Measured on 6 h LD flights: white noise seed 4
+/// 10.65″ vs 10.65″, full noise calibrated seeds 4 and 5 11.33″ vs 11.32″ and 11.40″
+/// vs 11.40″ (the fitted levels give 10.67″, 12.60″, 13.40″ there: what the residuals
+/// say is not what the filter assumed on full noise).
+#[test]
+fn the_six_state_model_at_the_filters_own_noise_is_the_ukf_estimate() {
+    use gyrostar::eval::six_state::six_state_with_noise;
+    use gyrostar::io::instrument::Instrument;
+    use gyrostar::io::topics::GyroBoxId;
+    let dir = temp_dir();
+    let path = |name: &str| dir.path().join(name);
+    let (flight, recon) = (path("flight.mcap"), path("recon.mcap"));
+    simulate("full-noise", 3600.0, 4, &flight);
+    let out = gyrostar(&[
+        "reconstruct",
+        flight.to_str().expect("utf-8"),
+        "-o",
+        recon.to_str().expect("utf-8"),
+        "--calibrate",
+    ]);
+    assert!(
+        out.status.success(),
+        "reconstruct: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let outcome = evaluate_logs(&args(&recon, Some(&flight), 5.0)).expect("evaluate");
+    let (loaded, evaluation) = (&outcome.loaded, &outcome.evaluation);
+    let log = LogFile::open(&recon).expect("recon");
+    let record = log
+        .metadata(metadata::INSTRUMENT)
+        .expect("metadata")
+        .expect("instrument record");
+    let instrument = Instrument::from_record(&recon, metadata::INSTRUMENT, &record).expect("read");
+    let gyro = &instrument.boxes[&GyroBoxId::A];
+    let times = &loaded.sample_times;
+    let period_s = times[times.len() - 1].seconds_since(times[0]) / (times.len() - 1) as f64;
+    let a = gyro.white_noise_rad_s.expect("white noise").powi(2) * period_s;
+    let q = gyro
+        .bias_random_walk_rad_s_per_sqrt_s
+        .expect("bias walk")
+        .powi(2);
+    let model = six_state_with_noise(
+        &loaded.residual_times,
+        &loaded.residuals,
+        times,
+        &loaded.reconstruction,
+        &evaluation.throws,
+        [a; 3],
+        [q; 3],
+    )
+    .expect("six-state");
+    let ukf = evaluation.ukf.as_ref().expect("UKF estimate");
+    assert!(ukf.n_throws > 40, "{} throws", ukf.n_throws);
+    for (name, got, want) in [
+        ("pooled", model.rms.pooled_rad, ukf.rms.pooled_rad),
+        ("Dec", model.rms.dec_rad, ukf.rms.dec_rad),
+        ("cross-Dec", model.rms.cross_dec_rad, ukf.rms.cross_dec_rad),
+    ] {
+        assert!(
+            relative(got, want) < 0.01,
+            "{name}: model at the filter's noise {:.3}″ vs UKF estimate {:.3}″",
+            rad_to_arcsec(got),
+            rad_to_arcsec(want)
+        );
+    }
+}
