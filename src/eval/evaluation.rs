@@ -7,7 +7,7 @@ use crate::eval::metrics::{
     Confidence, Nees, ParentDifference, SkySigma, UkfEstimate, confidence, nees, parent_difference,
     ukf_estimate,
 };
-use crate::eval::six_state::{SixStateDifference, six_state_difference};
+use crate::eval::six_state::{SixStateDifference, six_state_difference, six_state_with_white};
 use crate::eval::smoother::{TwoStateDifference, two_state_difference};
 use crate::eval::star_camera::{
     CurveOptions, GrowthModel, ResidualSample, StarCameraDifference, star_camera_difference,
@@ -139,8 +139,10 @@ pub struct Evaluation {
     pub star_camera: Option<StarCameraDifference>,
     /// The star-camera difference on the two-state model (`eval::smoother`).
     pub two_state: Option<TwoStateDifference>,
-    /// The star-camera difference on the six-state model (`eval::six_state`).
+    /// The star-camera difference on the six-state model (`eval::six_state`), and the
+    /// same with the white level pinned at the instrument's gyro white noise.
     pub six_state: Option<SixStateDifference>,
+    pub six_state_white_from_instrument: Option<SixStateDifference>,
     /// Residuals left out as warm-up (forward, backward).
     pub warm_up_left_out: (usize, usize),
     pub theory: Option<Theory>,
@@ -274,6 +276,18 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
             &throws,
         )
     });
+    let six_state_white_from_instrument = match (inputs.attitudes, inputs.theory) {
+        (Some(attitudes), Some(t)) => six_state_with_white(
+            inputs.residual_times,
+            inputs.residuals,
+            &residuals,
+            inputs.sample_times,
+            attitudes,
+            &throws,
+            t.gyro_white_noise_rad_s.powi(2) * t.sample_period_s,
+        ),
+        _ => None,
+    };
     let theory = inputs
         .theory
         .and_then(|t| theory_for(t, &samples_per_throw, &selection, star_camera.as_ref()));
@@ -321,6 +335,7 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
         star_camera,
         two_state,
         six_state,
+        six_state_white_from_instrument,
         warm_up_left_out,
         theory,
         map_domain,

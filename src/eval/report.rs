@@ -227,6 +227,16 @@ pub struct StarCameraReport {
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct SixStateReport {
+    /// The free fit (white levels and rate random walks from the residuals).
+    #[serde(flatten)]
+    pub figures: SixStateFigures,
+    /// The white level pinned at the instrument record's gyro white noise, the rate
+    /// random walks fitted (None without the record's white noise).
+    pub white_from_instrument: Option<SixStateFigures>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SixStateFigures {
     /// The full-state combination, pooled and per axis.
     pub rms_arcsec: f64,
     pub dec_rms_arcsec: f64,
@@ -266,6 +276,26 @@ pub struct TwoStateReport {
     pub n_samples: usize,
     pub dec: AxisModelReport,
     pub cross_dec: AxisModelReport,
+}
+
+fn six_state_figures(m: &crate::eval::six_state::SixStateDifference) -> SixStateFigures {
+    let arcsec = rad_to_arcsec;
+    let a2 = crate::model::units::rad_to_arcsec(1.0).powi(2);
+    SixStateFigures {
+        rms_arcsec: arcsec(m.rms.pooled_rad),
+        dec_rms_arcsec: arcsec(m.rms.dec_rad),
+        cross_dec_rms_arcsec: arcsec(m.rms.cross_dec_rad),
+        rms_angles_only_arcsec: arcsec(m.rms_angles_only.pooled_rad),
+        dec_rms_angles_only_arcsec: arcsec(m.rms_angles_only.dec_rad),
+        cross_dec_rms_angles_only_arcsec: arcsec(m.rms_angles_only.cross_dec_rad),
+        a_arcsec2_per_s: m.a_rad2_per_s.map(|v| v * a2),
+        q_arcsec2_per_s3: m.q_rad2_per_s3.map(|v| v * a2),
+        nll: m.nll,
+        evaluations: m.evaluations,
+        n_residuals: m.n_residuals,
+        n_throws: m.n_throws,
+        n_samples: m.n_samples,
+    }
 }
 
 fn axis_model_report(m: &crate::eval::smoother::AxisModel) -> AxisModelReport {
@@ -380,23 +410,12 @@ impl Report {
                     dec: axis_model_report(&m.dec),
                     cross_dec: axis_model_report(&m.cross_dec),
                 }),
-                six_state: e.six_state.as_ref().map(|m| {
-                    let a2 = crate::model::units::rad_to_arcsec(1.0).powi(2);
-                    SixStateReport {
-                        rms_arcsec: arcsec(m.rms.pooled_rad),
-                        dec_rms_arcsec: arcsec(m.rms.dec_rad),
-                        cross_dec_rms_arcsec: arcsec(m.rms.cross_dec_rad),
-                        rms_angles_only_arcsec: arcsec(m.rms_angles_only.pooled_rad),
-                        dec_rms_angles_only_arcsec: arcsec(m.rms_angles_only.dec_rad),
-                        cross_dec_rms_angles_only_arcsec: arcsec(m.rms_angles_only.cross_dec_rad),
-                        a_arcsec2_per_s: m.a_rad2_per_s.map(|v| v * a2),
-                        q_arcsec2_per_s3: m.q_rad2_per_s3.map(|v| v * a2),
-                        nll: m.nll,
-                        evaluations: m.evaluations,
-                        n_residuals: m.n_residuals,
-                        n_throws: m.n_throws,
-                        n_samples: m.n_samples,
-                    }
+                six_state: e.six_state.as_ref().map(|m| SixStateReport {
+                    figures: six_state_figures(m),
+                    white_from_instrument: e
+                        .six_state_white_from_instrument
+                        .as_ref()
+                        .map(six_state_figures),
                 }),
                 dec: DirectionCurves {
                     forward: curve_report(&sc.dec.forward),
@@ -505,10 +524,14 @@ impl Report {
             .as_ref()
             .and_then(|s| s.six_state.as_ref())
         {
+            let pinned = m.white_from_instrument.as_ref().map_or(String::new(), |w| {
+                format!("; white from the instrument {:.2}″", w.rms_arcsec)
+            });
+            let m = &m.figures;
             rows.push([
                 "star-camera, six-state model".into(),
                 format!(
-                    "{:.2}″ (Dec {:.2}″, xDec {:.2}″) [angles only {:.2}″]",
+                    "{:.2}″ (Dec {:.2}″, xDec {:.2}″) [angles only {:.2}″{pinned}]",
                     m.rms_arcsec,
                     m.dec_rms_arcsec,
                     m.cross_dec_rms_arcsec,

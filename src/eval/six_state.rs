@@ -373,41 +373,41 @@ fn clamp_params(x: &[f64; 6]) -> [f64; 6] {
 /// Nelder–Mead on `f` from `start` with initial steps `step` (standard coefficients),
 /// until the simplex's values agree to `1e-7` or `max_evaluations`. Returns the best
 /// point, its value and the evaluations used.
-fn nelder_mead(
-    f: &mut dyn FnMut(&[f64; 6]) -> f64,
-    start: [f64; 6],
+fn nelder_mead<const D: usize>(
+    f: &mut dyn FnMut(&[f64; D]) -> f64,
+    start: [f64; D],
     step: f64,
     max_evaluations: usize,
-) -> ([f64; 6], f64, usize) {
+) -> ([f64; D], f64, usize) {
     let mut evaluations = 0;
-    let mut eval = |x: &[f64; 6], evaluations: &mut usize| {
+    let mut eval = |x: &[f64; D], evaluations: &mut usize| {
         *evaluations += 1;
         let v = f(x);
         if v.is_finite() { v } else { f64::INFINITY }
     };
-    let mut simplex: Vec<([f64; 6], f64)> = Vec::with_capacity(7);
+    let mut simplex: Vec<([f64; D], f64)> = Vec::with_capacity(D + 1);
     simplex.push((start, eval(&start, &mut evaluations)));
-    for i in 0..6 {
+    for i in 0..D {
         let mut x = start;
         x[i] += step;
         simplex.push((x, eval(&x, &mut evaluations)));
     }
     while evaluations < max_evaluations {
         simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
-        let (best, worst) = (simplex[0].1, simplex[6].1);
+        let (best, worst) = (simplex[0].1, simplex[D].1);
         if (worst - best).abs() < 1e-7 {
             break;
         }
-        let mut centroid = [0.0; 6];
-        for (x, _) in &simplex[..6] {
-            for k in 0..6 {
-                centroid[k] += x[k] / 6.0;
+        let mut centroid = [0.0; D];
+        for (x, _) in &simplex[..D] {
+            for (c, v) in centroid.iter_mut().zip(x) {
+                *c += v / D as f64;
             }
         }
         let towards = |t: f64| {
-            let mut y = [0.0; 6];
-            for k in 0..6 {
-                y[k] = centroid[k] + t * (simplex[6].0[k] - centroid[k]);
+            let mut y = [0.0; D];
+            for ((y, c), w) in y.iter_mut().zip(&centroid).zip(&simplex[D].0) {
+                *y = c + t * (w - c);
             }
             y
         };
@@ -416,22 +416,22 @@ fn nelder_mead(
         if fr < simplex[0].1 {
             let expanded = towards(-2.0);
             let fe = eval(&expanded, &mut evaluations);
-            simplex[6] = if fe < fr {
+            simplex[D] = if fe < fr {
                 (expanded, fe)
             } else {
                 (reflected, fr)
             };
-        } else if fr < simplex[5].1 {
-            simplex[6] = (reflected, fr);
+        } else if fr < simplex[D - 1].1 {
+            simplex[D] = (reflected, fr);
         } else {
-            let contracted = if fr < simplex[6].1 {
+            let contracted = if fr < simplex[D].1 {
                 towards(-0.5)
             } else {
                 towards(0.5)
             };
             let fc = eval(&contracted, &mut evaluations);
-            if fc < fr.min(simplex[6].1) {
-                simplex[6] = (contracted, fc);
+            if fc < fr.min(simplex[D].1) {
+                simplex[D] = (contracted, fc);
             } else {
                 let x0 = simplex[0].0;
                 for point in simplex.iter_mut().skip(1) {
@@ -520,6 +520,74 @@ fn fit(solutions: &[Solution], intervals: &[Interval]) -> ([f64; 6], f64, usize)
         }
     }
     (best, best_value, evaluations)
+}
+
+/// The model fitted with the white level pinned at `a` rad²/s on every axis: the rate
+/// random walks alone free (a grid of the isotropic law, then the same cycles).
+fn fit_drift(solutions: &[Solution], intervals: &[Interval], a: f64) -> ([f64; 6], f64, usize) {
+    let ln_a = a.ln();
+    let full = |x: &[f64; 3]| clamp_params(&[ln_a, ln_a, ln_a, x[0], x[1], x[2]]);
+    let mut nll = |x: &[f64; 3]| passes(solutions, intervals, &full(x).map(f64::exp)).nll;
+    const N: usize = 25;
+    let at = |k: usize| LN_Q.0 + (LN_Q.1 - LN_Q.0) * k as f64 / (N - 1) as f64;
+    let (mut best, mut best_value, mut evaluations) = ([0.0; 3], f64::INFINITY, 0);
+    for i in 0..N {
+        let x = [at(i); 3];
+        let value = nll(&x);
+        evaluations += 1;
+        if value < best_value {
+            (best, best_value) = (x, value);
+        }
+    }
+    for _ in 0..8 {
+        let before = best_value;
+        for step in [1.0, 0.3, 0.1] {
+            let (x, value, used) = nelder_mead(&mut nll, best, step, 2000);
+            evaluations += used;
+            if value < best_value {
+                (best, best_value) = (x, value);
+            }
+        }
+        for k in 0..3 {
+            for i in 0..N {
+                let mut x = best;
+                x[k] = at(i);
+                let value = nll(&x);
+                evaluations += 1;
+                if value < best_value {
+                    (best, best_value) = (x, value);
+                }
+            }
+        }
+        if before - best_value < 1e-6 {
+            break;
+        }
+    }
+    (full(&best), best_value, evaluations)
+}
+
+/// [`six_state_difference`] with the white level pinned at the instrument's (`a`
+/// rad²/s: the gyro white noise of the instrument record, `σ²·Δt` for a per-sample σ);
+/// the residuals then fit only the rate random walks. On the LD motion the residuals,
+/// which sit near the turnarounds, hardly tell a white term from a drifting one (on the
+/// full-noise flights the free fit is preferred by a log-likelihood of only 1.7–3.5, yet
+/// the split moves the estimate by 12–18 %): a white level measured on the ground
+/// (fig. 3) removes that freedom. Reported beside the free fit, not instead of it.
+pub fn six_state_with_white(
+    residual_times: &[Timestamp],
+    raw: &[ResidualSample],
+    counted: &[ResidualSample],
+    sample_times: &[Timestamp],
+    attitudes: &[Attitude],
+    throws: &[Throw],
+    a_rad2_per_s: f64,
+) -> Option<SixStateDifference> {
+    if !(a_rad2_per_s.is_finite() && a_rad2_per_s > 0.0) || throws.is_empty() {
+        return None;
+    }
+    let model = Model::new(residual_times, raw, counted, sample_times, attitudes)?;
+    let (x, nll, evaluations) = fit_drift(&model.solutions, &model.intervals, a_rad2_per_s);
+    model.combine(x.map(f64::exp), nll, evaluations, throws)
 }
 
 /// Fits the model to the residuals and averages its full-state combination over the
@@ -1063,5 +1131,24 @@ mod tests {
         let want = appendix_a_rms_rad(40.0 * rate, sigma_theta0, sc);
         assert_relative_eq!(six.rms.pooled_rad, want, max_relative = 0.03);
         assert_relative_eq!(six.rms_angles_only.pooled_rad, want, max_relative = 0.03);
+        // With the white level pinned at the true one the drift fitted is nil and the
+        // figure appendix A to the same few per mille as the model itself.
+        let pinned = six_state_with_white(
+            &times, &residuals, &residuals, &samples, &attitudes, &throws, a,
+        )
+        .expect("estimate");
+        for value in pinned.a_rad2_per_s {
+            assert_relative_eq!(value, a, max_relative = 1e-12);
+        }
+        for q in pinned.q_rad2_per_s3 {
+            assert!(q * 40.0 * 40.0 / 3.0 < 1e-3 * a, "q {q}");
+        }
+        assert_relative_eq!(pinned.rms.pooled_rad, want, max_relative = 0.005);
+        assert!(
+            six_state_with_white(
+                &times, &residuals, &residuals, &samples, &attitudes, &throws, 0.0
+            )
+            .is_none()
+        );
     }
 }
