@@ -51,21 +51,30 @@
 //! --duration 6h --seed S`, `reconstruct` (`--calibrate` for full noise), `evaluate
 //! --truth`; pooled RMS):
 //!
-//! | flight | throws | parent | eq. 4 | two-state | six-state | six-state, angles only |
-//! |---|---|---|---|---|---|---|
-//! | white noise, seed 4 | 247 | 10.40″ | 11.40″ | 11.29″ | 10.67″ (+2.6 %) | 10.77″ |
-//! | white noise, seed 5 | 206 | 10.54″ | 11.60″ | 11.57″ | 10.79″ (+2.4 %) | 10.86″ |
-//! | full noise, seed 4 | 247 | 11.48″ | 16.55″ | 15.61″ | 12.60″ (+9.7 %) | 14.26″ |
-//! | full noise, seed 5 | 206 | 12.14″ | 17.80″ | 16.67″ | 13.40″ (+10.4 %) | 14.74″ |
+//! | flight | throws | parent | eq. 4 | two-state | six-state | angles only | white pinned | UKF |
+//! |---|---|---|---|---|---|---|---|---|
+//! | white noise, seed 4 | 247 | 10.40″ | 11.40″ | 11.29″ | 10.67″ (+2.6 %) | 10.77″ | 10.65″ (+2.4 %) | 10.65″ |
+//! | white noise, seed 5 | 206 | 10.54″ | 11.60″ | 11.57″ | 10.79″ (+2.4 %) | 10.86″ | 10.69″ (+1.3 %) | 10.68″ |
+//! | full noise, seed 4 | 247 | 11.48″ | 16.55″ | 15.61″ | 12.60″ (+9.7 %) | 14.26″ | 11.14″ (−3.0 %) | 11.32″ |
+//! | full noise, seed 5 | 206 | 12.14″ | 17.80″ | 16.67″ | 13.40″ (+10.4 %) | 14.74″ | 11.16″ (−8.1 %) | 11.40″ |
+//!
+//! (full noise calibrated; "white pinned": [`six_state_with_white`] at the instrument
+//! record's white level; UKF: the filter's own claim, eq. 3.) Run at the filter's own
+//! noise levels instead of fitted ones ([`six_state_with_noise`]) the model gives the
+//! UKF estimate back to 0.1 % (10.65″, 11.33″, 11.40″ on seeds 4 white, 4 and 5 full):
+//! the motion, the roll coupling and the combination are the filter's; what differs is
+//! only what the residuals say the noise is.
 //!
 //! On white noise the fitted white levels of the two pointing axes are 14.6–18.4 ″²/s
 //! against the configured 16.0 (σθ0 = 0.4″ at 100.16 Hz). On full noise they come out
 //! 20–27 ″²/s: the power-law noise between solutions is neither white nor a random-walk
 //! bias, and the likelihood, which sees the residuals only near the turnarounds (≈ 35–45
 //! s), splits it toward the white term, which overstates the error mid-throw. Pinning
-//! the white level to the configured 16 ″²/s instead (not done: the likelihood prefers
-//! the free fit by 1.7 and 3.5) gives 11.14″ (−2.9 %) and 11.17″ (−8.0 %): the truth
-//! lies between, and full noise sits at the edge of issue #5's 10 % either way.
+//! the white level at the instrument's 16 ″²/s (the likelihood prefers the free fit by
+//! only 1.7 and 3.5) goes below the parent difference instead (−3.0 %, −8.1 %), with
+//! the UKF estimate, since on seed 5 the filter itself is 6 % optimistic: the truth lies
+//! between, and the report gives both (`six_state` and
+//! `six_state.white_from_instrument`).
 
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 

@@ -875,6 +875,8 @@ struct Figures {
     eq4: f64,
     two_state: f64,
     six_state: f64,
+    /// The six-state model with the white level pinned at the instrument's.
+    six_state_white_pinned: f64,
 }
 
 /// Simulates 6 h of `preset` (`seed`), reconstructs it with the real filter (`extra`
@@ -927,6 +929,7 @@ fn six_hours_through_the_filter(preset: &str, seed: &str, extra: &[&str]) -> Fig
         eq4: f(&sc["rms_arcsec"]),
         two_state: f(&sc["two_state"]["rms_arcsec"]),
         six_state: f(&sc["six_state"]["rms_arcsec"]),
+        six_state_white_pinned: f(&sc["six_state"]["white_from_instrument"]["rms_arcsec"]),
     }
 }
 
@@ -934,15 +937,25 @@ fn six_hours_through_the_filter(preset: &str, seed: &str, extra: &[&str]) -> Fig
 /// combines the residuals' model as `reconstruct` averages. Measured (6 h, ±5 s, 247 /
 /// 206 / 247 throws): white noise seed 4 10.67″ vs parent 10.40″ (+2.6 %), seed 5
 /// 10.79″ vs 10.54″ (+2.4 %), full noise seed 4 calibrated 12.60″ vs 11.48″ (+9.7 %; on
-/// seed 5, not asserted, 13.40″ vs 12.14″, +10.4 %: full noise sits at the edge).
+/// seed 5, not asserted, 13.40″ vs 12.14″, +10.4 %: full noise sits at the edge). With
+/// the white level pinned at the instrument's: 10.65″ (+2.4 %), 10.69″ (+1.3 %), 11.14″
+/// (−3.0 %; seed 5 11.16″, −8.1 %).
 fn assert_six_state_within_10_percent(preset: &str, figures: &Figures) {
     let Figures {
-        parent, six_state, ..
+        parent,
+        six_state,
+        six_state_white_pinned,
+        ..
     } = *figures;
-    assert!(
-        relative(six_state, parent) < 0.10,
-        "{preset}: six-state {six_state:.2}″ vs parent difference {parent:.2}″"
-    );
+    for (name, value) in [
+        ("six-state", six_state),
+        ("six-state, white pinned", six_state_white_pinned),
+    ] {
+        assert!(
+            relative(value, parent) < 0.10,
+            "{preset}: {name} {value:.2}″ vs parent difference {parent:.2}″"
+        );
+    }
 }
 
 /// Issue #5 on the real filter, white noise. Measured on seed 4: parent 10.40″, eq. 4
