@@ -28,7 +28,12 @@
 //! (`star_camera_difference.rms_arcsec`). Beside it the report gives the two-state
 //! figure of [`crate::eval::smoother`] (`star_camera_difference.two_state`): the same
 //! residuals, a model of angle and bias fitted to them, combined as `reconstruct`
-//! averages.
+//! averages; and the six-state figure of [`crate::eval::six_state`]
+//! (`star_camera_difference.six_state`): all three axes' residuals (roll too) through a
+//! model of the attitude error and the gyro rate error moved by the log's own motion,
+//! combined over the full state — the one that models what the table below says eq. 4
+//! misses (white noise seeds 4 and 5: 10.67″ and 10.79″, +2.6 % and +2.4 %; full noise,
+//! calibrated, seed 4: 12.60″, +9.7 %; seed 5: 13.40″ against 12.14″, +10.4 %).
 //!
 //! **How far it is from the parent difference, and why** (6 h LD flights, seed 4,
 //! `--throw-tolerance 5`, 247 throws; decomposed with the truth by
@@ -82,6 +87,11 @@ pub struct ResidualSample {
     pub backward: Option<(f64, [f64; 2])>,
     /// The solution's own σ `[dec, cross-dec]`, rad.
     pub sigma_sc_rad: [f64; 2],
+    /// The roll residuals (solution minus forward / backward prediction), rad, and the
+    /// solution's own roll σ: read by [`crate::eval::six_state`] only.
+    pub forward_roll_rad: Option<f64>,
+    pub backward_roll_rad: Option<f64>,
+    pub sigma_sc_roll_rad: Option<f64>,
 }
 
 /// One residual on one axis in one direction.
@@ -814,6 +824,7 @@ mod tests {
                     forward: Some((i.t_s, [i.d_rad, -i.d_rad])),
                     backward: Some((i.t_s, [i.d_rad, i.d_rad])),
                     sigma_sc_rad: [SIGMA_SC; 2],
+                    ..ResidualSample::default()
                 })
             })
             .collect();
