@@ -42,7 +42,7 @@ impl SigmaWeights {
 
 /// The lower Cholesky factor `L` of a symmetric `P` (only its lower triangle is read),
 /// `None` unless `P` is positive definite. The upper triangle of `L` is zero.
-#[inline]
+#[inline(always)]
 pub fn cholesky_lower<const N: usize>(p: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>> {
     let mut l = SMatrix::<f64, N, N>::zeros();
     for j in 0..N {

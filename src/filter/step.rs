@@ -41,7 +41,7 @@ pub struct Trig {
 
 impl Trig {
     /// The sines and cosines of `dec_rad` and `roll_rad`.
-    #[inline]
+    #[inline(always)]
     pub fn new(dec_rad: f64, roll_rad: f64) -> Self {
         let (sin_dec, cos_dec) = dec_rad.sin_cos();
         let (sin_roll, cos_roll) = roll_rad.sin_cos();
@@ -54,7 +54,7 @@ impl Trig {
     }
 
     /// The same for `dec + ddec`, `roll + droll`, by the angle-addition formulas.
-    #[inline]
+    #[inline(always)]
     pub fn shifted(&self, ddec_rad: f64, droll_rad: f64) -> Self {
         let (s_d, c_d) = sin_cos_small(ddec_rad);
         let (s_r, c_r) = sin_cos_small(droll_rad);
@@ -69,7 +69,7 @@ impl Trig {
 
 /// `(sin x, cos x)`, by series when `|x| < 0.01` (multiplications by the reciprocal
 /// factorials, no division).
-#[inline]
+#[inline(always)]
 fn sin_cos_small(x: f64) -> (f64, f64) {
     if x.abs() < SMALL {
         let x2 = x * x;
@@ -183,9 +183,26 @@ fn increments_series(
     (increments, ok)
 }
 
-/// The most points one prediction steps: 2·6 + 1, plus one lane so that the batch is a
-/// whole number of vector pairs.
-pub const MAX_POINTS: usize = 14;
+/// The most points one prediction steps: 2·6 + 1, plus lanes so that the batch is a
+/// whole number of 4-lane vectors (the portable path steps 14 of them, the AVX2 path 16).
+pub const MAX_POINTS: usize = 16;
+
+/// Whether this CPU takes the wide-lane path of the filter's hot loops: AVX2 on x86-64
+/// (detected once, then a cached flag). The wide path is the same source compiled with
+/// 4-lane vectors instead of SSE2's 2; Rust never contracts `a·b + c` into an FMA and
+/// "fma" is not enabled, so every operation is the same IEEE `+ − × ÷ √` in the same
+/// order and the results are bit-identical (tested in [`super::ukf`]).
+#[inline]
+pub fn wide_lanes() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
 
 /// A batch of sigma points stepped together: one loop of independent lanes (the series
 /// path has no branch that depends on another lane), the general path afterwards for the
@@ -219,7 +236,7 @@ impl Default for PointBatch {
 
 impl PointBatch {
     /// Adds a point (at most [`MAX_POINTS`]); returns its index.
-    #[inline]
+    #[inline(always)]
     pub fn push(&mut self, trig: &Trig, rotation_vector_rad: &Vector3<f64>) -> usize {
         let i = self.len;
         self.sin_dec[i] = trig.sin_dec;
@@ -233,14 +250,15 @@ impl PointBatch {
         i
     }
 
-    /// Steps every point ([`step_increments`]).
-    #[inline]
-    pub fn run(&mut self) {
+    /// Steps every point ([`step_increments`]), as `S` lanes for up to 6 points, else
+    /// `L` (`S`, `L` ≤ [`MAX_POINTS`]: whole vectors of the path's width).
+    #[inline(always)]
+    pub fn run<const S: usize, const L: usize>(&mut self) {
         // A loop of fixed length (the unused lanes hold a harmless point) vectorises.
         if self.len <= 6 {
-            self.run_lanes::<6>();
+            self.run_lanes::<S>();
         } else {
-            self.run_lanes::<MAX_POINTS>();
+            self.run_lanes::<L>();
         }
         for i in 0..self.len {
             if !self.ok[i] {
@@ -280,7 +298,7 @@ impl PointBatch {
     }
 
     /// The increments `[Δdec, Δroll, Δra]` of point `i` after [`PointBatch::run`].
-    #[inline]
+    #[inline(always)]
     pub fn increments(&self, i: usize) -> Vector3<f64> {
         Vector3::new(
             self.increments[0][i],

@@ -160,7 +160,54 @@ impl<const N: usize> UkfState<N> {
     /// One prediction step of `dt_s` with the (lag-corrected, and for the backward pass
     /// negated) reading held; `dt_full_s` is the whole gyro step when this is part of a
     /// step split at a solution. `Err` when the covariance is not positive definite.
+    ///
+    /// On a CPU with AVX2 the same code runs compiled for 4-lane vectors
+    /// ([`super::step::wide_lanes`]); the result is the same to the bit.
+    #[inline]
     pub fn predict(
+        &mut self,
+        model: &StepModel,
+        reading_rad_s: &Vector3<f64>,
+        dt_s: f64,
+        dt_full_s: f64,
+    ) -> Result<(), NotPositiveDefinite> {
+        #[cfg(target_arch = "x86_64")]
+        if super::step::wide_lanes() {
+            // SAFETY: the CPU has AVX2 (checked by `wide_lanes`).
+            return unsafe { self.predict_avx2(model, reading_rad_s, dt_s, dt_full_s) };
+        }
+        self.predict_portable(model, reading_rad_s, dt_s, dt_full_s)
+    }
+
+    /// [`UkfState::predict`] compiled for the baseline target (SSE2 on x86-64).
+    #[inline(never)]
+    pub fn predict_portable(
+        &mut self,
+        model: &StepModel,
+        reading_rad_s: &Vector3<f64>,
+        dt_s: f64,
+        dt_full_s: f64,
+    ) -> Result<(), NotPositiveDefinite> {
+        self.predict_lanes::<6, 14>(model, reading_rad_s, dt_s, dt_full_s)
+    }
+
+    /// [`UkfState::predict`] compiled with AVX2 (no FMA: the same roundings).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline(never)]
+    unsafe fn predict_avx2(
+        &mut self,
+        model: &StepModel,
+        reading_rad_s: &Vector3<f64>,
+        dt_s: f64,
+        dt_full_s: f64,
+    ) -> Result<(), NotPositiveDefinite> {
+        self.predict_lanes::<8, 16>(model, reading_rad_s, dt_s, dt_full_s)
+    }
+
+    /// The prediction, the sigma points stepped as `S` (3 states) or `L` (6 states) lanes.
+    #[inline(always)]
+    fn predict_lanes<const S: usize, const L: usize>(
         &mut self,
         model: &StepModel,
         reading_rad_s: &Vector3<f64>,
@@ -204,7 +251,7 @@ impl<const N: usize> UkfState<N> {
                 batch.push(&trig, &(rotation_vector + rotation_deviation));
             }
         }
-        batch.run();
+        batch.run::<S, L>();
         let centre = batch.increments(0);
 
         // Angle deviations of the propagated points from the propagated centre, summed:
@@ -275,7 +322,7 @@ impl<const N: usize> UkfState<N> {
     }
 
     /// `Q_angles = T·C·Tᵀ·dt_full·dt`, T eq. 1's matrix (rows dec, roll, ra) at the start.
-    #[inline]
+    #[inline(always)]
     fn angle_noise(
         &self,
         model: &StepModel,
@@ -497,29 +544,38 @@ mod tests {
         StepModel::new(&model, &config, n)
     }
 
+    /// A random prediction: model, state, reading, `dt_s`, `dt_full_s`. Rates up to 2°/s,
+    /// steps from one sample to a long gap (the general path), some split.
+    fn random_case<const N: usize>(
+        rng: &mut TestRng,
+        case: usize,
+    ) -> (StepModel, UkfState<N>, Vector3<f64>, f64, f64) {
+        let alpha = if case % 3 == 2 { 0.5 } else { 1.0 };
+        let model = step_model(N, rng, alpha);
+        let state = random_state::<N>(rng);
+        let rate = rng.log_range(1e-5, 0.035);
+        let reading = Vector3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        ) * rate;
+        let dt_full_s = if case % 10 == 9 {
+            rng.range(0.5, 3.0)
+        } else {
+            1.0 / 100.16
+        };
+        let dt_s = if case % 4 == 3 {
+            dt_full_s * rng.range(0.0, 1.0)
+        } else {
+            dt_full_s
+        };
+        (model, state, reading, dt_s, dt_full_s)
+    }
+
     fn check<const N: usize>(seed: u64) {
         let mut rng = TestRng(seed);
         for case in 0..3000 {
-            let alpha = if case % 3 == 2 { 0.5 } else { 1.0 };
-            let model = step_model(N, &mut rng, alpha);
-            let state = random_state::<N>(&mut rng);
-            // Rates up to 2°/s, steps from one sample to a long gap (the general path).
-            let rate = rng.log_range(1e-5, 0.035);
-            let reading = Vector3::new(
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-            ) * rate;
-            let dt_full_s = if case % 10 == 9 {
-                rng.range(0.5, 3.0)
-            } else {
-                1.0 / 100.16
-            };
-            let dt_s = if case % 4 == 3 {
-                dt_full_s * rng.range(0.0, 1.0)
-            } else {
-                dt_full_s
-            };
+            let (model, state, reading, dt_s, dt_full_s) = random_case::<N>(&mut rng, case);
             let mut fast = state;
             fast.predict(&model, &reading, dt_s, dt_full_s)
                 .expect("positive definite");
@@ -562,5 +618,76 @@ mod tests {
     fn prediction_matches_the_plain_unscented_transform() {
         check::<6>(0x0b5e_0006);
         check::<3>(0x0b5e_0003);
+    }
+
+    fn same_bits<const N: usize>(a: &UkfState<N>, b: &UkfState<N>) -> bool {
+        let bits = |s: &UkfState<N>| -> Vec<u64> {
+            s.x.iter().chain(s.p.iter()).map(|v| v.to_bits()).collect()
+        };
+        bits(a) == bits(b)
+    }
+
+    /// The AVX2 prediction against the portable one: the same bits, on random states and
+    /// along a long run of steps with updates (a converged filter). Skipped (and said so)
+    /// on a CPU without AVX2, where only the portable path exists.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_and_portable_predictions_agree_to_the_bit() {
+        if !crate::filter::step::wide_lanes() {
+            eprintln!("no AVX2 on this CPU: only the portable path runs; nothing to compare");
+            return;
+        }
+        fn paths<const N: usize>(seed: u64) {
+            let mut rng = TestRng(seed);
+            for case in 0..3000 {
+                let (model, state, reading, dt_s, dt_full_s) = random_case::<N>(&mut rng, case);
+                let (mut wide, mut portable) = (state, state);
+                // SAFETY: the CPU has AVX2 (checked above).
+                let wide_result = unsafe { wide.predict_avx2(&model, &reading, dt_s, dt_full_s) };
+                let portable_result = portable.predict_portable(&model, &reading, dt_s, dt_full_s);
+                assert_eq!(wide_result, portable_result, "case {case}");
+                assert!(
+                    same_bits(&wide, &portable),
+                    "case {case}: {wide:?} vs {portable:?}"
+                );
+            }
+            // A run: 100.16 Hz, a solution every 40 s where the filter already is.
+            let model = step_model(N, &mut rng, 1.0);
+            let start = random_state::<N>(&mut rng);
+            let (mut wide, mut portable) = (start, start);
+            let mut reading = Vector3::new(1e-3, -2e-3, 5e-4);
+            for k in 0..40_000 {
+                reading += Vector3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                ) * 1e-5;
+                // SAFETY: as above.
+                unsafe { wide.predict_avx2(&model, &reading, 0.01, 0.01) }.expect("pd");
+                portable
+                    .predict_portable(&model, &reading, 0.01, 0.01)
+                    .expect("pd");
+                if k % 4000 == 0 {
+                    for state in [&mut wide, &mut portable] {
+                        let fix = CameraFix {
+                            attitude: crate::model::attitude::Attitude::new(
+                                state.x[RA] + 1e-5,
+                                state.x[DEC] - 1e-5,
+                                state.x[ROLL],
+                            ),
+                            sigma_dec_rad: 1e-5,
+                            sigma_roll_rad: 1e-4,
+                            sigma_ra_rad: 1e-5,
+                            t: crate::model::time::Timestamp::from_nanos(0),
+                            camera: 0,
+                        };
+                        state.update(&fix, None).expect("pd");
+                    }
+                }
+                assert!(same_bits(&wide, &portable), "step {k}");
+            }
+        }
+        paths::<6>(0x0a5c_0006);
+        paths::<3>(0x0a5c_0003);
     }
 }
