@@ -53,17 +53,44 @@ impl Trig {
         }
     }
 
-    /// The same for `dec + ddec`, `roll + droll`, by the angle-addition formulas.
+    /// [`Trig::shifted`] by `(ddec, droll)` and by `(−ddec, −droll)`: the series of
+    /// [`sin_cos_small`] is odd in `x` for the sine and even for the cosine, so the
+    /// second pair costs no evaluation (the same bits as a second call); beyond the
+    /// series, two calls.
     #[inline(always)]
-    pub fn shifted(&self, ddec_rad: f64, droll_rad: f64) -> Self {
-        let (s_d, c_d) = sin_cos_small(ddec_rad);
-        let (s_r, c_r) = sin_cos_small(droll_rad);
+    pub fn shifted_pair(&self, ddec_rad: f64, droll_rad: f64) -> (Self, Self) {
+        if ddec_rad.abs() < SMALL && droll_rad.abs() < SMALL {
+            let (s_d, c_d) = sin_cos_small(ddec_rad);
+            let (s_r, c_r) = sin_cos_small(droll_rad);
+            (
+                self.added(s_d, c_d, s_r, c_r),
+                self.added(-s_d, c_d, -s_r, c_r),
+            )
+        } else {
+            (
+                self.shifted(ddec_rad, droll_rad),
+                self.shifted(-ddec_rad, -droll_rad),
+            )
+        }
+    }
+
+    /// The angle-addition formulas with the sines and cosines of the shifts.
+    #[inline(always)]
+    fn added(&self, s_d: f64, c_d: f64, s_r: f64, c_r: f64) -> Self {
         Self {
             sin_dec: self.sin_dec * c_d + self.cos_dec * s_d,
             cos_dec: self.cos_dec * c_d - self.sin_dec * s_d,
             sin_roll: self.sin_roll * c_r + self.cos_roll * s_r,
             cos_roll: self.cos_roll * c_r - self.sin_roll * s_r,
         }
+    }
+
+    /// The same for `dec + ddec`, `roll + droll`, by the angle-addition formulas.
+    #[inline(always)]
+    pub fn shifted(&self, ddec_rad: f64, droll_rad: f64) -> Self {
+        let (s_d, c_d) = sin_cos_small(ddec_rad);
+        let (s_r, c_r) = sin_cos_small(droll_rad);
+        self.added(s_d, c_d, s_r, c_r)
     }
 }
 
@@ -209,7 +236,6 @@ pub fn wide_lanes() -> bool {
 /// lanes it did not cover.
 #[derive(Clone, Debug)]
 pub struct PointBatch {
-    len: usize,
     sin_dec: [f64; MAX_POINTS],
     cos_dec: [f64; MAX_POINTS],
     sin_roll: [f64; MAX_POINTS],
@@ -219,48 +245,55 @@ pub struct PointBatch {
     ok: [bool; MAX_POINTS],
 }
 
-impl Default for PointBatch {
-    fn default() -> Self {
+impl PointBatch {
+    /// Every lane holding the same point (the centre; the lanes past the points stepped
+    /// keep it, a harmless point).
+    #[inline(always)]
+    pub fn centred(trig: &Trig, rotation_vector_rad: &Vector3<f64>) -> Self {
         Self {
-            len: 0,
-            sin_dec: [0.0; MAX_POINTS],
-            cos_dec: [1.0; MAX_POINTS],
-            sin_roll: [0.0; MAX_POINTS],
-            cos_roll: [1.0; MAX_POINTS],
-            phi: [[0.0; MAX_POINTS]; 3],
+            sin_dec: [trig.sin_dec; MAX_POINTS],
+            cos_dec: [trig.cos_dec; MAX_POINTS],
+            sin_roll: [trig.sin_roll; MAX_POINTS],
+            cos_roll: [trig.cos_roll; MAX_POINTS],
+            phi: [
+                [rotation_vector_rad.x; MAX_POINTS],
+                [rotation_vector_rad.y; MAX_POINTS],
+                [rotation_vector_rad.z; MAX_POINTS],
+            ],
             increments: [[0.0; MAX_POINTS]; 3],
             ok: [true; MAX_POINTS],
         }
     }
-}
 
-impl PointBatch {
-    /// Adds a point (at most [`MAX_POINTS`]); returns its index.
+    /// Sets the rotation vector of lane `i`.
     #[inline(always)]
-    pub fn push(&mut self, trig: &Trig, rotation_vector_rad: &Vector3<f64>) -> usize {
-        let i = self.len;
+    pub fn set_rotation(&mut self, i: usize, rotation_vector_rad: &Vector3<f64>) {
+        for axis in 0..3 {
+            self.phi[axis][i] = rotation_vector_rad[axis];
+        }
+    }
+
+    /// Sets the trigonometry of lane `i`.
+    #[inline(always)]
+    pub fn set_trig(&mut self, i: usize, trig: &Trig) {
         self.sin_dec[i] = trig.sin_dec;
         self.cos_dec[i] = trig.cos_dec;
         self.sin_roll[i] = trig.sin_roll;
         self.cos_roll[i] = trig.cos_roll;
-        for axis in 0..3 {
-            self.phi[axis][i] = rotation_vector_rad[axis];
-        }
-        self.len += 1;
-        i
     }
 
-    /// Steps every point ([`step_increments`]), as `S` lanes for up to 6 points, else
-    /// `L` (`S`, `L` ≤ [`MAX_POINTS`]: whole vectors of the path's width).
+    /// Steps the first `len` points ([`step_increments`]), as `S` lanes for up to 6
+    /// points, else `L` (`len ≤ S` or `L`, `S`, `L` ≤ [`MAX_POINTS`]: whole vectors of the
+    /// path's width).
     #[inline(always)]
-    pub fn run<const S: usize, const L: usize>(&mut self) {
+    pub fn run<const S: usize, const L: usize>(&mut self, len: usize) {
         // A loop of fixed length (the unused lanes hold a harmless point) vectorises.
-        if self.len <= 6 {
+        if len <= 6 {
             self.run_lanes::<S>();
         } else {
             self.run_lanes::<L>();
         }
-        for i in 0..self.len {
+        for i in 0..len {
             if !self.ok[i] {
                 let trig = Trig {
                     sin_dec: self.sin_dec[i],
@@ -297,14 +330,11 @@ impl PointBatch {
         }
     }
 
-    /// The increments `[Δdec, Δroll, Δra]` of point `i` after [`PointBatch::run`].
+    /// The increments `[Δdec, Δroll, Δra]` of every lane after [`PointBatch::run`], by
+    /// component (only the lanes stepped are meaningful).
     #[inline(always)]
-    pub fn increments(&self, i: usize) -> Vector3<f64> {
-        Vector3::new(
-            self.increments[0][i],
-            self.increments[1][i],
-            self.increments[2][i],
-        )
+    pub fn all_increments(&self) -> &[[f64; MAX_POINTS]; 3] {
+        &self.increments
     }
 }
 
@@ -384,6 +414,27 @@ mod tests {
                     error_rad < 1e-14,
                     "{attitude:?}, φ {phi:?}: {error_rad:e} rad"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn shifted_pair_is_two_shifts_to_the_bit() {
+        let mut rng = TestRng(0x51f7_0001);
+        let trig = Trig::new(0.4, -2.0);
+        for _ in 0..5000 {
+            let scale = rng.log_range(1e-12, 0.05);
+            let (ddec, droll) = (rng.range(-scale, scale), rng.range(-scale, scale));
+            let (up, down) = trig.shifted_pair(ddec, droll);
+            assert_eq!(up, trig.shifted(ddec, droll));
+            let want = trig.shifted(-ddec, -droll);
+            for (a, b) in [
+                (down.sin_dec, want.sin_dec),
+                (down.cos_dec, want.cos_dec),
+                (down.sin_roll, want.sin_roll),
+                (down.cos_roll, want.cos_roll),
+            ] {
+                assert_eq!(a.to_bits(), b.to_bits(), "{ddec:e}, {droll:e}");
             }
         }
     }

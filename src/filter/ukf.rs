@@ -33,7 +33,7 @@ use super::config::FilterConfig;
 use super::inputs::{BiasModel, CameraFix, GyroModel};
 use super::output::SkyInnovation;
 use super::sigma_points::{SigmaWeights, cholesky_lower};
-use super::step::{PointBatch, Trig};
+use super::step::{MAX_POINTS, PointBatch, Trig};
 use crate::model::units::{wrap_pi, wrap_two_pi};
 
 /// State indices.
@@ -206,6 +206,8 @@ impl<const N: usize> UkfState<N> {
     }
 
     /// The prediction, the sigma points stepped as `S` (3 states) or `L` (6 states) lanes.
+    // The indices are the equations' (rows, angles, columns, lanes).
+    #[allow(clippy::needless_range_loop)]
     #[inline(always)]
     fn predict_lanes<const S: usize, const L: usize>(
         &mut self,
@@ -223,65 +225,57 @@ impl<const N: usize> UkfState<N> {
         // A point's bias deviation δb = spread·L[3.., j] lowers the rate: φ = M·(g − b − δb)·dt,
         // so its rotation deviation is Σᵣ (spread·dt·Mᵣ)·L[r, j].
         let m_spread = m_scaled * (dt_s * spread);
-        // The centre, then the ± points of each column, stepped as one batch.
-        let mut batch = PointBatch::default();
-        batch.push(&trig, &rotation_vector);
-        for j in 0..N {
-            // Points of columns ≥ 2 keep dec and roll; with no bias rows they also keep
-            // the rate, so they move exactly as the centre does.
-            if j >= 2 && N <= 3 {
-                continue;
-            }
+        // Points of columns ≥ 2 keep dec and roll; with no bias rows they also keep the
+        // rate, so they move exactly as the centre does and are left out.
+        let columns = if N <= 3 { 2 } else { N };
+        let lanes = if N <= 3 { S } else { L };
+        // The centre in every lane, then the ± points of each column (lanes 2j+1, 2j+2),
+        // stepped as one batch.
+        let mut batch = PointBatch::centred(&trig, &rotation_vector);
+        for j in 0..columns {
             let mut rotation_deviation = Vector3::zeros();
             for r in 3.max(j)..N {
                 rotation_deviation += m_spread.column(r - 3) * l[(r, j)];
             }
+            let (plus, minus) = (2 * j + 1, 2 * j + 2);
+            batch.set_rotation(plus, &(rotation_vector - rotation_deviation));
+            batch.set_rotation(minus, &(rotation_vector + rotation_deviation));
             if j < 2 {
-                let (ddec, droll) = (l[(DEC, j)] * spread, l[(ROLL, j)] * spread);
-                batch.push(
-                    &trig.shifted(ddec, droll),
-                    &(rotation_vector - rotation_deviation),
-                );
-                batch.push(
-                    &trig.shifted(-ddec, -droll),
-                    &(rotation_vector + rotation_deviation),
-                );
-            } else {
-                batch.push(&trig, &(rotation_vector - rotation_deviation));
-                batch.push(&trig, &(rotation_vector + rotation_deviation));
+                let (up, down) = trig.shifted_pair(l[(DEC, j)] * spread, l[(ROLL, j)] * spread);
+                batch.set_trig(plus, &up);
+                batch.set_trig(minus, &down);
             }
         }
-        batch.run::<S, L>();
-        let centre = batch.increments(0);
+        batch.run::<S, L>(2 * columns + 1);
+        let increments = batch.all_increments();
+        let centre = Vector3::new(increments[0][0], increments[1][0], increments[2][0]);
 
-        // Angle deviations of the propagated points from the propagated centre, summed:
-        // Σ L[r, j]·(e₊ⱼ − e₋ⱼ) (X before its factor w·spread), Σ (e₊ + e₋), and the
-        // lower triangle of Σ e·eᵀ.
-        let mut x_cross = [[0.0f64; 3]; N];
+        // Angle deviations eᵢ of the propagated points from the propagated centre, in
+        // lanes; then, column by column, Σ L[r, j]·(e₊ⱼ − e₋ⱼ) (X before its factor
+        // w·spread, rows r < j adding L's exact zeros), Σ (e₊ + e₋) and the lower
+        // triangle of Σ e·eᵀ.
+        let mut e = [[0.0f64; MAX_POINTS]; 3];
+        for (deviation, increment) in e.iter_mut().zip(increments) {
+            for i in 0..lanes {
+                deviation[i] = increment[i] - increment[0];
+            }
+        }
+        let mut x_cross = [[0.0f64; N]; 3];
         let mut mean_shift = [0.0f64; 3];
         let mut second_order = [0.0f64; 6];
-        let mut point = 1;
-        for j in 0..N {
-            if j >= 2 && N <= 3 {
-                continue;
-            }
-            let e_plus = batch.increments(point) - centre;
-            let e_minus = batch.increments(point + 1) - centre;
-            point += 2;
-            let difference = e_plus - e_minus;
-            for (r, row) in x_cross.iter_mut().enumerate().skip(j) {
-                let l_rj = l[(r, j)];
-                for a in 0..3 {
-                    row[a] += l_rj * difference[a];
-                }
-            }
+        for j in 0..columns {
+            let (plus, minus) = (2 * j + 1, 2 * j + 2);
             for a in 0..3 {
-                mean_shift[a] += e_plus[a] + e_minus[a];
+                let difference = e[a][plus] - e[a][minus];
+                for r in 0..N {
+                    x_cross[a][r] += l[(r, j)] * difference;
+                }
+                mean_shift[a] += e[a][plus] + e[a][minus];
             }
             let mut k = 0;
             for a in 0..3 {
                 for b in 0..=a {
-                    second_order[k] += e_plus[a] * e_plus[b] + e_minus[a] * e_minus[b];
+                    second_order[k] += e[a][plus] * e[b][plus] + e[a][minus] * e[b][minus];
                     k += 1;
                 }
             }
@@ -291,25 +285,25 @@ impl<const N: usize> UkfState<N> {
             *shift *= w.other;
         }
         let centre_weight = w.cov_centre - 1.0 - w.mean_centre;
-        let noise = self.angle_noise(model, &trig, dt_s, dt_full_s);
+        let noise = angle_noise(model, &trig, dt_s, dt_full_s);
 
         // P' = P + X·Eᵀ + E·Xᵀ + (angle block terms) + Q_bias.
         let mut k = 0;
         for a in 0..3 {
             for b in 0..=a {
-                let change = cross_scale * (x_cross[a][b] + x_cross[b][a])
+                let change = cross_scale * (x_cross[b][a] + x_cross[a][b])
                     + second_order[k] * w.other
                     + mean_shift[a] * mean_shift[b] * centre_weight
-                    + noise[(a, b)];
+                    + noise[k];
                 k += 1;
                 let value = self.p[(a, b)] + change;
                 self.p[(a, b)] = value;
                 self.p[(b, a)] = value;
             }
         }
-        for (r, row) in x_cross.iter().enumerate().skip(3) {
-            for (a, cross) in row.iter().enumerate() {
-                let value = self.p[(r, a)] + cross_scale * cross;
+        for r in 3..N {
+            for a in 0..3 {
+                let value = self.p[(r, a)] + cross_scale * x_cross[a][r];
                 self.p[(r, a)] = value;
                 self.p[(a, r)] = value;
             }
@@ -319,32 +313,6 @@ impl<const N: usize> UkfState<N> {
         self.x[ROLL] = wrap_pi(self.x[ROLL] + centre[1] + mean_shift[1]);
         self.x[RA] = wrap_two_pi(self.x[RA] + centre[2] + mean_shift[2]);
         Ok(())
-    }
-
-    /// `Q_angles = T·C·Tᵀ·dt_full·dt`, T eq. 1's matrix (rows dec, roll, ra) at the start.
-    #[inline(always)]
-    fn angle_noise(
-        &self,
-        model: &StepModel,
-        trig: &Trig,
-        dt_s: f64,
-        dt_full_s: f64,
-    ) -> Matrix3<f64> {
-        let (s_roll, c_roll) = (trig.sin_roll, trig.cos_roll);
-        let sec_dec = 1.0 / trig.cos_dec;
-        let tan_dec = trig.sin_dec * sec_dec;
-        #[rustfmt::skip]
-        let t = Matrix3::new(
-            c_roll,            0.0, s_roll,
-            s_roll * tan_dec,  1.0, -c_roll * tan_dec,
-            -s_roll * sec_dec, 0.0, c_roll * sec_dec,
-        );
-        let cov = if dt_full_s > model.gap_limit_s {
-            &model.rate_noise_cov_gap
-        } else {
-            &model.rate_noise_cov
-        };
-        t * cov * t.transpose() * (dt_full_s * dt_s)
     }
 
     /// The innovation of a solution against this (predicted) state, and, unless the gate
@@ -399,6 +367,59 @@ impl<const N: usize> UkfState<N> {
         self.p = (p + p.transpose()) * 0.5;
         Ok(innovation)
     }
+}
+
+/// The lower triangle (`(a, b)`, `b ≤ a`, row by row) of `Q_angles = T·C·Tᵀ·dt_full·dt`,
+/// T eq. 1's matrix (rows dec, roll, ra) at the start of the step:
+///
+/// ```text
+///     ⎡  cos r           0   sin r        ⎤
+/// T = ⎢  sin r·tan d     1  −cos r·tan d  ⎥
+///     ⎣ −sin r·sec d     0   cos r·sec d  ⎦
+/// ```
+///
+/// The products of `(T·C)·Tᵀ` in nalgebra's order, less those with T's exact zeros and
+/// ones (the same roundings: tested against the matrix product).
+#[inline(always)]
+fn angle_noise(model: &StepModel, trig: &Trig, dt_s: f64, dt_full_s: f64) -> [f64; 6] {
+    let (s_roll, c_roll) = (trig.sin_roll, trig.cos_roll);
+    let sec_dec = 1.0 / trig.cos_dec;
+    let tan_dec = trig.sin_dec * sec_dec;
+    let t = [
+        [c_roll, 0.0, s_roll],
+        [s_roll * tan_dec, 1.0, -c_roll * tan_dec],
+        [-s_roll * sec_dec, 0.0, c_roll * sec_dec],
+    ];
+    let c = if dt_full_s > model.gap_limit_s {
+        &model.rate_noise_cov_gap
+    } else {
+        &model.rate_noise_cov
+    };
+    // A = T·C; rows 0 and 2 of T have a zero in the middle, row 1 a one.
+    let mut tc = [[0.0f64; 3]; 3];
+    for j in 0..3 {
+        tc[0][j] = t[0][0] * c[(0, j)] + t[0][2] * c[(2, j)];
+        tc[1][j] = (t[1][0] * c[(0, j)] + c[(1, j)]) + t[1][2] * c[(2, j)];
+        tc[2][j] = t[2][0] * c[(0, j)] + t[2][2] * c[(2, j)];
+    }
+    let scale = dt_full_s * dt_s;
+    // (A·Tᵀ)[a][b] = Σⱼ A[a][j]·T[b][j]; T[b][1] is 0 for b = 0, 2 and 1 for b = 1.
+    let entry = |a: usize, b: usize| -> f64 {
+        let sum = if b == 1 {
+            (tc[a][0] * t[1][0] + tc[a][1]) + tc[a][2] * t[1][2]
+        } else {
+            tc[a][0] * t[b][0] + tc[a][2] * t[b][2]
+        };
+        sum * scale
+    };
+    [
+        entry(0, 0),
+        entry(1, 0),
+        entry(1, 1),
+        entry(2, 0),
+        entry(2, 1),
+        entry(2, 2),
+    ]
 }
 
 #[cfg(test)]
@@ -689,5 +710,46 @@ mod tests {
         }
         paths::<6>(0x0a5c_0006);
         paths::<3>(0x0a5c_0003);
+    }
+
+    /// [`angle_noise`] gives the bits of the matrix product it replaces.
+    #[test]
+    fn angle_noise_is_the_matrix_product_to_the_bit() {
+        let mut rng = TestRng(0x7c7_0001);
+        for case in 0..2000 {
+            let model = step_model(6, &mut rng, 1.0);
+            let trig = Trig::new(rng.range(-1.5, 1.5), rng.range(-3.2, 3.2));
+            let dt_full_s = if case % 2 == 0 { 0.01 } else { 2.0 };
+            let dt_s = dt_full_s * rng.range(0.0, 1.0);
+            let sec_dec = 1.0 / trig.cos_dec;
+            let tan_dec = trig.sin_dec * sec_dec;
+            let (s_roll, c_roll) = (trig.sin_roll, trig.cos_roll);
+            #[rustfmt::skip]
+            let t = Matrix3::new(
+                c_roll,            0.0, s_roll,
+                s_roll * tan_dec,  1.0, -c_roll * tan_dec,
+                -s_roll * sec_dec, 0.0, c_roll * sec_dec,
+            );
+            let cov = if dt_full_s > model.gap_limit_s {
+                &model.rate_noise_cov_gap
+            } else {
+                &model.rate_noise_cov
+            };
+            let want = t * cov * t.transpose() * (dt_full_s * dt_s);
+            let got = angle_noise(&model, &trig, dt_s, dt_full_s);
+            let mut k = 0;
+            for a in 0..3 {
+                for b in 0..=a {
+                    assert_eq!(
+                        got[k].to_bits(),
+                        want[(a, b)].to_bits(),
+                        "case {case}: Q[{a},{b}] {:e} vs {:e}",
+                        got[k],
+                        want[(a, b)]
+                    );
+                    k += 1;
+                }
+            }
+        }
     }
 }
