@@ -45,6 +45,16 @@ impl SigmaWeights {
 #[inline(always)]
 pub fn cholesky_lower<const N: usize>(p: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>> {
     let mut l = SMatrix::<f64, N, N>::zeros();
+    cholesky_lower_into(p, &mut l).then_some(l)
+}
+
+/// [`cholesky_lower`] into `l` (whose upper triangle must be zero): `false` unless `P`
+/// is positive definite (`l` then partly written).
+#[inline(always)]
+pub fn cholesky_lower_into<const N: usize>(
+    p: &SMatrix<f64, N, N>,
+    l: &mut SMatrix<f64, N, N>,
+) -> bool {
     for j in 0..N {
         let mut diagonal = p[(j, j)];
         for k in 0..j {
@@ -52,7 +62,7 @@ pub fn cholesky_lower<const N: usize>(p: &SMatrix<f64, N, N>) -> Option<SMatrix<
         }
         // Also refuses NaN.
         if diagonal.is_nan() || diagonal <= 0.0 {
-            return None;
+            return false;
         }
         let l_jj = diagonal.sqrt();
         l[(j, j)] = l_jj;
@@ -65,7 +75,7 @@ pub fn cholesky_lower<const N: usize>(p: &SMatrix<f64, N, N>) -> Option<SMatrix<
             l[(i, j)] = sum * inverse;
         }
     }
-    Some(l)
+    true
 }
 
 /// Solves `L·y = b` for lower-triangular `L` (forward substitution), in place.

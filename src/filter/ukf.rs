@@ -32,7 +32,7 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use super::config::FilterConfig;
 use super::inputs::{BiasModel, CameraFix, GyroModel};
 use super::output::SkyInnovation;
-use super::sigma_points::{SigmaWeights, cholesky_lower};
+use super::sigma_points::{SigmaWeights, cholesky_lower_into};
 use super::step::{MAX_POINTS, PointBatch, Trig};
 use crate::model::units::{wrap_pi, wrap_two_pi};
 
@@ -216,7 +216,10 @@ impl<const N: usize> UkfState<N> {
         dt_s: f64,
         dt_full_s: f64,
     ) -> Result<(), NotPositiveDefinite> {
-        let l = cholesky_lower(&self.p).ok_or(NotPositiveDefinite)?;
+        let mut l = SMatrix::<f64, N, N>::zeros();
+        if !cholesky_lower_into(&self.p, &mut l) {
+            return Err(NotPositiveDefinite);
+        }
         let w = model.weights;
         let spread = w.spread;
         let m_scaled = &model.camera_from_gyro_scaled;
@@ -229,15 +232,15 @@ impl<const N: usize> UkfState<N> {
         // rate, so they move exactly as the centre does and are left out.
         let columns = if N <= 3 { 2 } else { N };
         let lanes = if N <= 3 { S } else { L };
-        // The centre in every lane, then the ± points of each column (lanes 2j+1, 2j+2),
-        // stepped as one batch.
+        // The centre in every lane, then the + point of column j in lane 1 + j and its −
+        // point in lane 1 + columns + j, stepped as one batch.
         let mut batch = PointBatch::centred(&trig, &rotation_vector);
         for j in 0..columns {
             let mut rotation_deviation = Vector3::zeros();
             for r in 3.max(j)..N {
                 rotation_deviation += m_spread.column(r - 3) * l[(r, j)];
             }
-            let (plus, minus) = (2 * j + 1, 2 * j + 2);
+            let (plus, minus) = (1 + j, 1 + columns + j);
             batch.set_rotation(plus, &(rotation_vector - rotation_deviation));
             batch.set_rotation(minus, &(rotation_vector + rotation_deviation));
             if j < 2 {
@@ -250,34 +253,49 @@ impl<const N: usize> UkfState<N> {
         let increments = batch.all_increments();
         let centre = Vector3::new(increments[0][0], increments[1][0], increments[2][0]);
 
-        // Angle deviations eᵢ of the propagated points from the propagated centre, in
-        // lanes; then, column by column, Σ L[r, j]·(e₊ⱼ − e₋ⱼ) (X before its factor
-        // w·spread, rows r < j adding L's exact zeros), Σ (e₊ + e₋) and the lower
-        // triangle of Σ e·eᵀ.
+        // Angle deviations of the propagated points from the propagated centre, e₊ⱼ and
+        // e₋ⱼ, and per column their difference, their sum and the products of Σ e·eᵀ's
+        // lower triangle (all in lanes over the columns).
         let mut e = [[0.0f64; MAX_POINTS]; 3];
         for (deviation, increment) in e.iter_mut().zip(increments) {
             for i in 0..lanes {
                 deviation[i] = increment[i] - increment[0];
             }
         }
+        let mut difference = [[0.0f64; N]; 3];
+        let mut sum = [[0.0f64; N]; 3];
+        for a in 0..3 {
+            for j in 0..columns {
+                let (e_plus, e_minus) = (e[a][1 + j], e[a][1 + columns + j]);
+                difference[a][j] = e_plus - e_minus;
+                sum[a][j] = e_plus + e_minus;
+            }
+        }
+        let mut products = [[0.0f64; N]; 6];
+        let mut k = 0;
+        for a in 0..3 {
+            for b in 0..=a {
+                for j in 0..columns {
+                    let (plus, minus) = (1 + j, 1 + columns + j);
+                    products[k][j] = e[a][plus] * e[b][plus] + e[a][minus] * e[b][minus];
+                }
+                k += 1;
+            }
+        }
+        // Summed over the columns in order: Σ L[r, j]·(e₊ⱼ − e₋ⱼ) (X before its factor
+        // w·spread; rows r < j add L's exact zeros), Σ (e₊ + e₋), Σ e·eᵀ.
         let mut x_cross = [[0.0f64; N]; 3];
         let mut mean_shift = [0.0f64; 3];
         let mut second_order = [0.0f64; 6];
         for j in 0..columns {
-            let (plus, minus) = (2 * j + 1, 2 * j + 2);
             for a in 0..3 {
-                let difference = e[a][plus] - e[a][minus];
                 for r in 0..N {
-                    x_cross[a][r] += l[(r, j)] * difference;
+                    x_cross[a][r] += l[(r, j)] * difference[a][j];
                 }
-                mean_shift[a] += e[a][plus] + e[a][minus];
+                mean_shift[a] += sum[a][j];
             }
-            let mut k = 0;
-            for a in 0..3 {
-                for b in 0..=a {
-                    second_order[k] += e[a][plus] * e[b][plus] + e[a][minus] * e[b][minus];
-                    k += 1;
-                }
+            for k in 0..6 {
+                second_order[k] += products[k][j];
             }
         }
         let cross_scale = w.other * spread;
