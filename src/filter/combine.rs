@@ -13,11 +13,56 @@
 //! updates at `t_k`), the backward one only those with `t > t_k` (it is taken *before*
 //! its updates at `t_k`, i.e. it is the backward prediction). See [`super::pass`].
 
+//!
+//! **Packed states.** What the passes keep per sample, and what the combination reads, is
+//! a state *packed*: the mean, then the lower triangle of its covariance row by row
+//! (`P[r][c]`, `c ≤ r`, at `r(r+1)/2 + c`): 27 numbers for 6 states instead of 42. The
+//! covariances are exactly symmetric (every update writes both triangles with the same
+//! value), so nothing is lost. The backward state is packed with its bias sign already
+//! flipped.
+
 use nalgebra::{SMatrix, SVector, Vector3};
 
-use super::sigma_points::cholesky_lower;
-use super::ukf::{RA, ROLL};
+use super::sigma_points::cholesky_lower_into;
+use super::ukf::{RA, ROLL, UkfState};
 use crate::model::units::{wrap_pi, wrap_two_pi};
+
+/// The length of a packed state of `n` states.
+pub const fn packed_len(n: usize) -> usize {
+    n + n * (n + 1) / 2
+}
+
+/// The index of `P[r][c]` (`c ≤ r`) in the packed lower triangle.
+#[inline(always)]
+pub const fn lower_index(r: usize, c: usize) -> usize {
+    r * (r + 1) / 2 + c
+}
+
+/// Packs `state` into `out` (at least [`packed_len`]`(N)` long); with `flip_bias` the bias
+/// sign flipped as [`UkfState::with_bias_flipped`] does (exact negations).
+#[inline(always)]
+pub fn pack_into<const N: usize>(state: &UkfState<N>, flip_bias: bool, out: &mut [f64]) {
+    let out = &mut out[..packed_len(N)];
+    for (r, value) in out.iter_mut().take(N).enumerate() {
+        *value = if flip_bias && r >= 3 {
+            -state.x[r]
+        } else {
+            state.x[r]
+        };
+    }
+    let mut k = N;
+    for r in 0..N {
+        for c in 0..=r {
+            let value = state.p[(r, c)];
+            out[k] = if flip_bias && r >= 3 && c < 3 {
+                -value
+            } else {
+                value
+            };
+            k += 1;
+        }
+    }
+}
 
 /// The combined angles (dec, roll, ra) and their variances (the diagonal of the
 /// combined covariance); `None` when `P_F + P_B` is not positive definite. Over the full
@@ -30,7 +75,87 @@ pub fn combine<const M: usize>(
     x_b: &SVector<f64, M>,
     p_b: &SMatrix<f64, M, M>,
 ) -> Option<(Vector3<f64>, Vector3<f64>)> {
-    let l = cholesky_lower(&(p_f + p_b))?;
+    let lower = |p: &SMatrix<f64, M, M>| -> Vec<f64> {
+        (0..M)
+            .flat_map(|r| (0..=r).map(move |c| p[(r, c)]))
+            .collect()
+    };
+    combine_packed::<M>(x_f.as_slice(), &lower(p_f), x_b.as_slice(), &lower(p_b))
+}
+
+/// [`combine`] of packed states: the means `x_*` (at least `M` long) and the lower
+/// triangles `p_*` (at least `M(M+1)/2`; the first `M` states of a larger packed state
+/// are its first entries). Compiled for AVX2 on a CPU that has it (the same bits,
+/// [`super::step::wide_lanes`]).
+#[inline]
+pub fn combine_packed<const M: usize>(
+    x_f: &[f64],
+    p_f: &[f64],
+    x_b: &[f64],
+    p_b: &[f64],
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    #[cfg(target_arch = "x86_64")]
+    if super::step::wide_lanes() {
+        // SAFETY: the CPU has AVX2 (checked by `wide_lanes`).
+        return unsafe { combine_avx2::<M>(x_f, p_f, x_b, p_b) };
+    }
+    combine_portable::<M>(x_f, p_f, x_b, p_b)
+}
+
+/// [`combine_packed`] for the baseline target.
+#[inline(never)]
+pub fn combine_portable<const M: usize>(
+    x_f: &[f64],
+    p_f: &[f64],
+    x_b: &[f64],
+    p_b: &[f64],
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    combine_body::<M>(x_f, p_f, x_b, p_b)
+}
+
+/// [`combine_packed`] compiled with AVX2 (no FMA: the same roundings).
+///
+/// # Safety
+/// The CPU must have AVX2 ([`super::step::wide_lanes`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+pub unsafe fn combine_avx2<const M: usize>(
+    x_f: &[f64],
+    p_f: &[f64],
+    x_b: &[f64],
+    p_b: &[f64],
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    combine_body::<M>(x_f, p_f, x_b, p_b)
+}
+
+#[inline(always)]
+fn combine_body<const M: usize>(
+    x_f: &[f64],
+    p_f: &[f64],
+    x_b: &[f64],
+    p_b: &[f64],
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    let triangle = M * (M + 1) / 2;
+    let (x_f, p_f, x_b, p_b) = (&x_f[..M], &p_f[..triangle], &x_b[..M], &p_b[..triangle]);
+    // P_F[r][c] of the symmetric P_F.
+    let p_f_at = |r: usize, c: usize| {
+        if r >= c {
+            p_f[lower_index(r, c)]
+        } else {
+            p_f[lower_index(c, r)]
+        }
+    };
+    let mut s = SMatrix::<f64, M, M>::zeros();
+    for r in 0..M {
+        for c in 0..=r {
+            s[(r, c)] = p_f[lower_index(r, c)] + p_b[lower_index(r, c)];
+        }
+    }
+    let mut l = SMatrix::<f64, M, M>::zeros();
+    if !cholesky_lower_into(&s, &mut l) {
+        return None;
+    }
     // Four solves share the reciprocals of L's diagonal.
     let mut inverse_diagonal = [0.0; M];
     for (i, inverse) in inverse_diagonal.iter_mut().enumerate() {
@@ -48,8 +173,8 @@ pub fn combine<const M: usize>(
     // W = L⁻¹·P_F for the angle columns; then (P_F·S⁻¹·P_F)ₐₐ = |Wₐ|².
     let mut w = [[0.0; M]; 3];
     for (c, column) in w.iter_mut().enumerate() {
-        for r in 0..M {
-            column[r] = p_f[(r, c)];
+        for (r, entry) in column.iter_mut().enumerate() {
+            *entry = p_f_at(r, c);
         }
         solve(column);
     }
@@ -70,7 +195,7 @@ pub fn combine<const M: usize>(
             reduction += column[r] * column[r];
         }
         x[c] += shift;
-        variance[c] = p_f[(c, c)] - reduction;
+        variance[c] = p_f_at(c, c) - reduction;
     }
     x[ROLL] = wrap_pi(x[ROLL]);
     x[RA] = wrap_two_pi(x[RA]);
@@ -105,5 +230,81 @@ mod tests {
             "{x:?}"
         );
         assert_relative_eq!(variance, p.diagonal(), max_relative = 1e-9);
+    }
+
+    /// A random 6-state filter state (angles anywhere but near the poles, random
+    /// correlations, σ's from converged to lost).
+    fn random_state(rng: &mut crate::model::test_rng::TestRng) -> UkfState<6> {
+        let mut x = SVector::<f64, 6>::zeros();
+        x[0] = rng.range(-1.4, 1.4);
+        x[1] = rng.range(-PI, PI);
+        x[2] = rng.range(0.0, 2.0 * PI);
+        let mut scale = [0.0; 6];
+        for r in 0..6 {
+            if r >= 3 {
+                x[r] = rng.range(-1e-3, 1e-3);
+            }
+            scale[r] = rng.log_range(1e-9, 5e-3);
+        }
+        let a = SMatrix::<f64, 6, 6>::from_fn(|_, _| rng.range(-1.0, 1.0));
+        let c = a * a.transpose() + SMatrix::<f64, 6, 6>::identity() * 0.05;
+        let p = SMatrix::<f64, 6, 6>::from_fn(|i, j| {
+            c[(i, j)] / (c[(i, i)] * c[(j, j)]).sqrt() * scale[i] * scale[j]
+        });
+        // Exactly symmetric, as the filter keeps it.
+        UkfState {
+            x,
+            p: (p + p.transpose()) * 0.5,
+        }
+    }
+
+    /// Packing with the bias flipped is packing the flipped state; the packed
+    /// combination is the matrix one, and its AVX2 build gives the same bits.
+    #[test]
+    fn packed_states_and_both_builds_combine_to_the_same_bits() {
+        let mut rng = crate::model::test_rng::TestRng(0xc0_4b17);
+        let bits = |(x, v): (Vector3<f64>, Vector3<f64>)| {
+            [x[0], x[1], x[2], v[0], v[1], v[2]].map(f64::to_bits)
+        };
+        for case in 0..3000 {
+            let forward = random_state(&mut rng);
+            let backward = random_state(&mut rng);
+            let mut packed_f = [0.0; packed_len(6)];
+            let mut packed_b = [0.0; packed_len(6)];
+            let mut packed_flipped = [0.0; packed_len(6)];
+            pack_into(&forward, false, &mut packed_f);
+            pack_into(&backward, true, &mut packed_b);
+            let flipped = backward.with_bias_flipped();
+            pack_into(&flipped, false, &mut packed_flipped);
+            assert_eq!(
+                packed_b.map(f64::to_bits),
+                packed_flipped.map(f64::to_bits),
+                "case {case}"
+            );
+            let (x_f, p_f) = packed_f.split_at(6);
+            let (x_b, p_b) = packed_b.split_at(6);
+            let want =
+                combine(&forward.x, &forward.p, &flipped.x, &flipped.p).expect("positive definite");
+            let portable = combine_portable::<6>(x_f, p_f, x_b, p_b).expect("positive definite");
+            assert_eq!(bits(portable), bits(want), "case {case}");
+            let angles = combine(
+                &forward.x.fixed_rows::<3>(0).into_owned(),
+                &forward.p.fixed_view::<3, 3>(0, 0).into_owned(),
+                &flipped.x.fixed_rows::<3>(0).into_owned(),
+                &flipped.p.fixed_view::<3, 3>(0, 0).into_owned(),
+            )
+            .expect("positive definite");
+            let portable_angles =
+                combine_portable::<3>(x_f, p_f, x_b, p_b).expect("positive definite");
+            assert_eq!(bits(portable_angles), bits(angles), "case {case}");
+            #[cfg(target_arch = "x86_64")]
+            if crate::filter::step::wide_lanes() {
+                // SAFETY: the CPU has AVX2.
+                let wide = unsafe { combine_avx2::<6>(x_f, p_f, x_b, p_b) }.expect("pd");
+                assert_eq!(bits(wide), bits(portable), "case {case}");
+                let wide = unsafe { combine_avx2::<3>(x_f, p_f, x_b, p_b) }.expect("pd");
+                assert_eq!(bits(wide), bits(portable_angles), "case {case}");
+            }
+        }
     }
 }

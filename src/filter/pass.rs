@@ -25,9 +25,9 @@
 
 use std::ops::Range;
 
-use nalgebra::{SVector, Vector3};
+use nalgebra::Vector3;
 
-use super::combine::combine;
+use super::combine::{combine_packed, lower_index, pack_into, packed_len};
 use super::config::{Combination, FilterConfig};
 use super::error::FilterError;
 use super::inputs::{CameraFix, GyroSample};
@@ -374,14 +374,15 @@ impl PassContext<'_> {
         let mid = keep.start + keep.len() / 2;
         let mut forward = PassState::<N>::new(fixes.start, &fixes, excluded);
         let mut backward = PassState::<N>::new(fixes.end, &fixes, excluded);
-        // Phase 1: F_k for k in keep below mid, B_k for k in keep from mid up.
-        let mut forward_kept = Vec::with_capacity(mid - keep.start);
-        let mut backward_kept = Vec::with_capacity(keep.end - mid);
+        // Phase 1: F_k for k in keep below mid, B_k for k in keep from mid up, packed
+        // (the backward ones with their bias sign flipped for the combination).
+        let mut forward_kept = KeptStates::<N>::with_capacity(mid - keep.start);
+        let mut backward_kept = KeptStates::<N>::with_capacity(keep.end - mid);
         let (f, b) = rayon::join(
             || {
                 self.forward_over(&mut forward, &run, &fixes, run.start..mid, |k, state| {
                     if keep.contains(&k) {
-                        forward_kept.push(*state);
+                        forward_kept.push(state.as_ref(), false);
                     }
                     Ok(())
                 })
@@ -394,7 +395,7 @@ impl PassContext<'_> {
                     (mid..run.end).rev(),
                     |k, state| {
                         if keep.contains(&k) {
-                            backward_kept.push(*state);
+                            backward_kept.push(state.as_ref(), true);
                         }
                         Ok(())
                     },
@@ -418,15 +419,21 @@ impl PassContext<'_> {
         let mut lower = output(mid - keep.start);
         let (f, b) = rayon::join(
             || {
+                let mut live = [0.0; MAX_PACKED];
                 self.forward_over(&mut forward, &run, &fixes, mid..run.end, |k, state| {
                     if keep.contains(&k) {
-                        let backward = backward_kept[keep.end - 1 - k];
-                        self.emit(k, state.as_ref(), backward.as_ref(), &mut upper)?;
+                        let forward = state.as_ref().map(|state| {
+                            pack_into(state, false, &mut live);
+                            &live[..packed_len(N)]
+                        });
+                        let backward = backward_kept.get(keep.end - 1 - k);
+                        self.emit::<N>(k, forward, backward, &mut upper)?;
                     }
                     Ok(())
                 })
             },
             || {
+                let mut live = [0.0; MAX_PACKED];
                 self.backward_over(
                     &mut backward,
                     &run,
@@ -434,8 +441,12 @@ impl PassContext<'_> {
                     (run.start..mid).rev(),
                     |k, state| {
                         if keep.contains(&k) {
-                            let forward = forward_kept[k - keep.start];
-                            self.emit(k, forward.as_ref(), state.as_ref(), &mut lower)?;
+                            let backward = state.as_ref().map(|state| {
+                                pack_into(state, true, &mut live);
+                                &live[..packed_len(N)]
+                            });
+                            let forward = forward_kept.get(k - keep.start);
+                            self.emit::<N>(k, forward, backward, &mut lower)?;
                         }
                         Ok(())
                     },
@@ -468,43 +479,42 @@ impl PassContext<'_> {
         })
     }
 
-    /// The outputs at sample `k` from `F_k` and the backward state (bias sign as run).
+    /// The outputs at sample `k` from the packed `F_k` and backward state (its bias sign
+    /// flipped back).
     fn emit<const N: usize>(
         &self,
         k: usize,
-        forward: Option<&UkfState<N>>,
-        backward: Option<&UkfState<N>>,
+        forward: Option<&[f64]>,
+        backward: Option<&[f64]>,
         out: &mut RunOutput,
     ) -> Result<(), FilterError> {
         let t = self.gyro[k].t;
-        let backward = backward.map(UkfState::with_bias_flipped);
-        let averaged = match (forward, &backward) {
-            (Some(f), Some(b)) => Some(self.average(f, b, t, k)?),
-            (Some(only), None) | (None, Some(only)) => {
-                Some(estimate(t, k, &only.x, &only.p.diagonal()))
-            }
+        let averaged = match (forward, backward) {
+            (Some(f), Some(b)) => Some(self.average::<N>(f, b, t, k)?),
+            (Some(only), None) | (None, Some(only)) => Some(packed_estimate::<N>(t, k, only)),
             (None, None) => None,
         };
         out.averaged.extend(averaged);
         if self.keep(self.pass_interval_ns, k) {
             out.forward
-                .extend(forward.map(|f| estimate(t, k, &f.x, &f.p.diagonal())));
+                .extend(forward.map(|f| packed_estimate::<N>(t, k, f)));
             out.backward
-                .extend(backward.map(|b| estimate(t, k, &b.x, &b.p.diagonal())));
+                .extend(backward.map(|b| packed_estimate::<N>(t, k, b)));
         }
         if N > 3 && self.keep(self.bias_interval_ns, k) {
             out.bias_forward
-                .extend(forward.map(|f| bias_estimate(t, f)));
+                .extend(forward.map(|f| bias_estimate::<N>(t, f)));
             out.bias_backward
-                .extend(backward.map(|b| bias_estimate(t, &b)));
+                .extend(backward.map(|b| bias_estimate::<N>(t, b)));
         }
         Ok(())
     }
 
+    /// The combination of two packed states.
     fn average<const N: usize>(
         &self,
-        forward: &UkfState<N>,
-        backward: &UkfState<N>,
+        forward: &[f64],
+        backward: &[f64],
         t: Timestamp,
         k: usize,
     ) -> Result<Estimate, FilterError> {
@@ -512,23 +522,49 @@ impl PassContext<'_> {
             t,
             stage: "forward/backward combination",
         };
-        match self.config.combination {
-            Combination::FullState => {
-                let (x, variance) =
-                    combine(&forward.x, &forward.p, &backward.x, &backward.p).ok_or(failed)?;
-                Ok(estimate(t, k, &x, &variance))
-            }
-            Combination::Angles => {
-                let (x, variance) = combine(
-                    &forward.x.fixed_rows::<3>(0).into_owned(),
-                    &forward.p.fixed_view::<3, 3>(0, 0).into_owned(),
-                    &backward.x.fixed_rows::<3>(0).into_owned(),
-                    &backward.p.fixed_view::<3, 3>(0, 0).into_owned(),
-                )
-                .ok_or(failed)?;
-                Ok(estimate(t, k, &x, &variance))
-            }
+        let (x_f, p_f) = forward.split_at(N);
+        let (x_b, p_b) = backward.split_at(N);
+        let (x, variance) = match self.config.combination {
+            Combination::FullState => combine_packed::<N>(x_f, p_f, x_b, p_b),
+            // The angles' block is the start of the mean and of the lower triangle.
+            Combination::Angles => combine_packed::<3>(x_f, p_f, x_b, p_b),
         }
+        .ok_or(failed)?;
+        Ok(estimate(t, k, &x, &variance))
+    }
+}
+
+/// The longest packed state (6 states).
+const MAX_PACKED: usize = packed_len(6);
+
+/// The packed states a pass keeps for the other's combination ([`pack_into`]), one per
+/// sample, `None` where the pass had no state.
+struct KeptStates<const N: usize> {
+    values: Vec<f64>,
+    present: Vec<bool>,
+}
+
+impl<const N: usize> KeptStates<N> {
+    fn with_capacity(samples: usize) -> Self {
+        Self {
+            values: Vec::with_capacity(samples * packed_len(N)),
+            present: Vec::with_capacity(samples),
+        }
+    }
+
+    #[inline]
+    fn push(&mut self, state: Option<&UkfState<N>>, flip_bias: bool) {
+        let start = self.values.len();
+        self.values.resize(start + packed_len(N), 0.0);
+        if let Some(state) = state {
+            pack_into(state, flip_bias, &mut self.values[start..]);
+        }
+        self.present.push(state.is_some());
+    }
+
+    #[inline]
+    fn get(&self, i: usize) -> Option<&[f64]> {
+        self.present[i].then(|| &self.values[i * packed_len(N)..(i + 1) * packed_len(N)])
     }
 }
 
@@ -563,13 +599,8 @@ pub fn seconds_between(earlier: Timestamp, later: Timestamp) -> f64 {
     (later.as_nanos() - earlier.as_nanos()) as f64 / 1e9
 }
 
-/// An estimate from a mean and variances (state order dec, roll, ra, …).
-fn estimate<const N: usize>(
-    t: Timestamp,
-    sample: usize,
-    x: &SVector<f64, N>,
-    variance: &SVector<f64, N>,
-) -> Estimate {
+/// An estimate from a mean and the angles' variances (state order dec, roll, ra, …).
+fn estimate(t: Timestamp, sample: usize, x: &Vector3<f64>, variance: &Vector3<f64>) -> Estimate {
     Estimate {
         t,
         sample,
@@ -580,14 +611,29 @@ fn estimate<const N: usize>(
     }
 }
 
-fn bias_estimate<const N: usize>(t: Timestamp, state: &UkfState<N>) -> BiasEstimate {
+/// The estimate of one packed state.
+fn packed_estimate<const N: usize>(t: Timestamp, sample: usize, packed: &[f64]) -> Estimate {
+    let (x, p) = packed.split_at(N);
+    let variance = Vector3::new(
+        p[lower_index(0, 0)],
+        p[lower_index(1, 1)],
+        p[lower_index(2, 2)],
+    );
+    estimate(t, sample, &Vector3::new(x[0], x[1], x[2]), &variance)
+}
+
+/// The bias estimate of one packed state (the backward one with its sign flipped back).
+fn bias_estimate<const N: usize>(t: Timestamp, packed: &[f64]) -> BiasEstimate {
+    let (x, p) = packed.split_at(N);
+    let mut bias = Vector3::zeros();
     let mut sigma = Vector3::zeros();
     for r in 3..N {
-        sigma[r - 3] = state.p[(r, r)].max(0.0).sqrt();
+        bias[r - 3] = x[r];
+        sigma[r - 3] = p[lower_index(r, r)].max(0.0).sqrt();
     }
     BiasEstimate {
         t,
-        bias_rad_s: state.bias(),
+        bias_rad_s: bias,
         sigma_rad_s: sigma,
     }
 }
