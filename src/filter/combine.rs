@@ -75,12 +75,24 @@ pub fn combine<const M: usize>(
     x_b: &SVector<f64, M>,
     p_b: &SMatrix<f64, M, M>,
 ) -> Option<(Vector3<f64>, Vector3<f64>)> {
-    let lower = |p: &SMatrix<f64, M, M>| -> Vec<f64> {
-        (0..M)
-            .flat_map(|r| (0..=r).map(move |c| p[(r, c)]))
-            .collect()
+    // The lower triangles, in buffers of M² ≥ M(M+1)/2.
+    let lower = |p: &SMatrix<f64, M, M>| {
+        let mut packed = [[0.0; M]; M];
+        let flat = packed.as_flattened_mut();
+        for r in 0..M {
+            for c in 0..=r {
+                flat[lower_index(r, c)] = p[(r, c)];
+            }
+        }
+        packed
     };
-    combine_packed::<M>(x_f.as_slice(), &lower(p_f), x_b.as_slice(), &lower(p_b))
+    let (lower_f, lower_b) = (lower(p_f), lower(p_b));
+    combine_packed::<M>(
+        x_f.as_slice(),
+        lower_f.as_flattened(),
+        x_b.as_slice(),
+        lower_b.as_flattened(),
+    )
 }
 
 /// [`combine`] of packed states: the means `x_*` (at least `M` long) and the lower

@@ -55,10 +55,14 @@ pub fn cholesky_lower_into<const N: usize>(
     p: &SMatrix<f64, N, N>,
     l: &mut SMatrix<f64, N, N>,
 ) -> bool {
+    // Loops of constant length (the terms outside the triangle skipped), so that the
+    // compiler unrolls them for the N of a filter: the same operations in the same order.
     for j in 0..N {
         let mut diagonal = p[(j, j)];
-        for k in 0..j {
-            diagonal -= l[(j, k)] * l[(j, k)];
+        for k in 0..N {
+            if k < j {
+                diagonal -= l[(j, k)] * l[(j, k)];
+            }
         }
         // Also refuses NaN.
         if diagonal.is_nan() || diagonal <= 0.0 {
@@ -67,12 +71,16 @@ pub fn cholesky_lower_into<const N: usize>(
         let l_jj = diagonal.sqrt();
         l[(j, j)] = l_jj;
         let inverse = 1.0 / l_jj;
-        for i in j + 1..N {
-            let mut sum = p[(i, j)];
-            for k in 0..j {
-                sum -= l[(i, k)] * l[(j, k)];
+        for i in 0..N {
+            if i > j {
+                let mut sum = p[(i, j)];
+                for k in 0..N {
+                    if k < j {
+                        sum -= l[(i, k)] * l[(j, k)];
+                    }
+                }
+                l[(i, j)] = sum * inverse;
             }
-            l[(i, j)] = sum * inverse;
         }
     }
     true

@@ -288,10 +288,16 @@ impl PointBatch {
     #[inline(always)]
     pub fn run<const S: usize, const L: usize>(&mut self, len: usize) {
         // A loop of fixed length (the unused lanes hold a harmless point) vectorises.
-        if len <= 6 {
+        let lanes = if len <= 6 {
             self.run_lanes::<S>();
+            S
         } else {
             self.run_lanes::<L>();
+            L
+        };
+        // Usually every lane took the series (one test over the lanes, no branch per lane).
+        if self.ok[..lanes].iter().fold(true, |all, &ok| all & ok) {
+            return;
         }
         for i in 0..len {
             if !self.ok[i] {
