@@ -231,6 +231,22 @@ pub fn wide_lanes() -> bool {
     }
 }
 
+/// Whether this CPU also has AVX-512 (x86-64): the prediction's lanes then run as 8-lane
+/// vectors. `avx512f` implies the FMA instructions, but Rust emits no contracted
+/// `a·b + c` (no fast-math), so the compiler never uses them: the same IEEE operations in
+/// the same order, the same bits (tested in [`super::ukf`], measured on whole flights).
+#[inline]
+pub fn widest_lanes() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// A batch of sigma points stepped together: one loop of independent lanes (the series
 /// path has no branch that depends on another lane), the general path afterwards for the
 /// lanes it did not cover.

@@ -161,8 +161,9 @@ impl<const N: usize> UkfState<N> {
     /// negated) reading held; `dt_full_s` is the whole gyro step when this is part of a
     /// step split at a solution. `Err` when the covariance is not positive definite.
     ///
-    /// On a CPU with AVX2 the same code runs compiled for 4-lane vectors
-    /// ([`super::step::wide_lanes`]); the result is the same to the bit.
+    /// On a CPU with AVX2 the same code runs compiled for 4-lane vectors, with AVX-512 for
+    /// 8 ([`super::step::wide_lanes`], [`super::step::widest_lanes`]); the result is the
+    /// same to the bit.
     #[inline]
     pub fn predict(
         &mut self,
@@ -171,6 +172,11 @@ impl<const N: usize> UkfState<N> {
         dt_s: f64,
         dt_full_s: f64,
     ) -> Result<(), NotPositiveDefinite> {
+        #[cfg(target_arch = "x86_64")]
+        if super::step::widest_lanes() {
+            // SAFETY: the CPU has AVX-512F (checked by `widest_lanes`).
+            return unsafe { self.predict_avx512(model, reading_rad_s, dt_s, dt_full_s) };
+        }
         #[cfg(target_arch = "x86_64")]
         if super::step::wide_lanes() {
             // SAFETY: the CPU has AVX2 (checked by `wide_lanes`).
@@ -196,6 +202,21 @@ impl<const N: usize> UkfState<N> {
     #[target_feature(enable = "avx2")]
     #[inline(never)]
     unsafe fn predict_avx2(
+        &mut self,
+        model: &StepModel,
+        reading_rad_s: &Vector3<f64>,
+        dt_s: f64,
+        dt_full_s: f64,
+    ) -> Result<(), NotPositiveDefinite> {
+        self.predict_lanes::<8, 16>(model, reading_rad_s, dt_s, dt_full_s)
+    }
+
+    /// [`UkfState::predict`] compiled with AVX-512F (8-lane vectors; no contraction into
+    /// FMA: the same roundings).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    #[inline(never)]
+    unsafe fn predict_avx512(
         &mut self,
         model: &StepModel,
         reading_rad_s: &Vector3<f64>,
@@ -666,9 +687,10 @@ mod tests {
         bits(a) == bits(b)
     }
 
-    /// The AVX2 prediction against the portable one: the same bits, on random states and
-    /// along a long run of steps with updates (a converged filter). Skipped (and said so)
-    /// on a CPU without AVX2, where only the portable path exists.
+    /// The AVX2 and AVX-512 predictions against the portable one: the same bits, on random
+    /// states and along a long run of steps with updates (a converged filter). Skipped (and
+    /// said so) on a CPU without AVX2, where only the portable path exists; the AVX-512
+    /// comparison needs a CPU with AVX-512F.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn avx2_and_portable_predictions_agree_to_the_bit() {
@@ -689,11 +711,20 @@ mod tests {
                     same_bits(&wide, &portable),
                     "case {case}: {wide:?} vs {portable:?}"
                 );
+                if crate::filter::step::widest_lanes() {
+                    let mut widest = state;
+                    // SAFETY: the CPU has AVX-512F (checked).
+                    let widest_result =
+                        unsafe { widest.predict_avx512(&model, &reading, dt_s, dt_full_s) };
+                    assert_eq!(widest_result, portable_result, "case {case}");
+                    assert!(same_bits(&widest, &portable), "case {case}: AVX-512");
+                }
             }
             // A run: 100.16 Hz, a solution every 40 s where the filter already is.
             let model = step_model(N, &mut rng, 1.0);
             let start = random_state::<N>(&mut rng);
-            let (mut wide, mut portable) = (start, start);
+            let (mut wide, mut portable, mut widest) = (start, start, start);
+            let has_avx512 = crate::filter::step::widest_lanes();
             let mut reading = Vector3::new(1e-3, -2e-3, 5e-4);
             for k in 0..40_000 {
                 reading += Vector3::new(
@@ -706,8 +737,14 @@ mod tests {
                 portable
                     .predict_portable(&model, &reading, 0.01, 0.01)
                     .expect("pd");
+                if has_avx512 {
+                    // SAFETY: the CPU has AVX-512F (checked).
+                    unsafe { widest.predict_avx512(&model, &reading, 0.01, 0.01) }.expect("pd");
+                } else {
+                    widest = portable;
+                }
                 if k % 4000 == 0 {
-                    for state in [&mut wide, &mut portable] {
+                    for state in [&mut wide, &mut portable, &mut widest] {
                         let fix = CameraFix {
                             attitude: crate::model::attitude::Attitude::new(
                                 state.x[RA] + 1e-5,
@@ -724,6 +761,7 @@ mod tests {
                     }
                 }
                 assert!(same_bits(&wide, &portable), "step {k}");
+                assert!(same_bits(&widest, &portable), "step {k}: AVX-512");
             }
         }
         paths::<6>(0x0a5c_0006);
