@@ -680,6 +680,7 @@ mod tests {
         check::<3>(0x0b5e_0003);
     }
 
+    #[cfg(target_arch = "x86_64")]
     fn same_bits<const N: usize>(a: &UkfState<N>, b: &UkfState<N>) -> bool {
         let bits = |s: &UkfState<N>| -> Vec<u64> {
             s.x.iter().chain(s.p.iter()).map(|v| v.to_bits()).collect()
