@@ -256,8 +256,12 @@ pub struct PointBatch {
     cos_dec: [f64; MAX_POINTS],
     sin_roll: [f64; MAX_POINTS],
     cos_roll: [f64; MAX_POINTS],
-    phi: [[f64; MAX_POINTS]; 3],
-    increments: [[f64; MAX_POINTS]; 3],
+    phi_x: [f64; MAX_POINTS],
+    phi_y: [f64; MAX_POINTS],
+    phi_z: [f64; MAX_POINTS],
+    increment_dec: [f64; MAX_POINTS],
+    increment_roll: [f64; MAX_POINTS],
+    increment_ra: [f64; MAX_POINTS],
     ok: [bool; MAX_POINTS],
 }
 
@@ -271,12 +275,12 @@ impl PointBatch {
             cos_dec: [trig.cos_dec; MAX_POINTS],
             sin_roll: [trig.sin_roll; MAX_POINTS],
             cos_roll: [trig.cos_roll; MAX_POINTS],
-            phi: [
-                [rotation_vector_rad.x; MAX_POINTS],
-                [rotation_vector_rad.y; MAX_POINTS],
-                [rotation_vector_rad.z; MAX_POINTS],
-            ],
-            increments: [[0.0; MAX_POINTS]; 3],
+            phi_x: [rotation_vector_rad.x; MAX_POINTS],
+            phi_y: [rotation_vector_rad.y; MAX_POINTS],
+            phi_z: [rotation_vector_rad.z; MAX_POINTS],
+            increment_dec: [0.0; MAX_POINTS],
+            increment_roll: [0.0; MAX_POINTS],
+            increment_ra: [0.0; MAX_POINTS],
             ok: [true; MAX_POINTS],
         }
     }
@@ -284,9 +288,9 @@ impl PointBatch {
     /// Sets the rotation vector of lane `i`.
     #[inline(always)]
     pub fn set_rotation(&mut self, i: usize, rotation_vector_rad: &Vector3<f64>) {
-        for axis in 0..3 {
-            self.phi[axis][i] = rotation_vector_rad[axis];
-        }
+        self.phi_x[i] = rotation_vector_rad.x;
+        self.phi_y[i] = rotation_vector_rad.y;
+        self.phi_z[i] = rotation_vector_rad.z;
     }
 
     /// Sets the trigonometry of lane `i`.
@@ -323,11 +327,12 @@ impl PointBatch {
                     sin_roll: self.sin_roll[i],
                     cos_roll: self.cos_roll[i],
                 };
-                let phi = Vector3::new(self.phi[0][i], self.phi[1][i], self.phi[2][i]);
-                let increments = step_increments_general(&trig, &phi);
-                for (column, increment) in self.increments.iter_mut().zip(increments) {
-                    column[i] = increment;
-                }
+                let phi = Vector3::new(self.phi_x[i], self.phi_y[i], self.phi_z[i]);
+                [
+                    self.increment_dec[i],
+                    self.increment_roll[i],
+                    self.increment_ra[i],
+                ] = step_increments_general(&trig, &phi);
             }
         }
     }
@@ -341,13 +346,13 @@ impl PointBatch {
                 self.cos_dec[i],
                 self.sin_roll[i],
                 self.cos_roll[i],
-                self.phi[0][i],
-                self.phi[1][i],
-                self.phi[2][i],
+                self.phi_x[i],
+                self.phi_y[i],
+                self.phi_z[i],
             );
-            self.increments[0][i] = increments[0];
-            self.increments[1][i] = increments[1];
-            self.increments[2][i] = increments[2];
+            self.increment_dec[i] = increments[0];
+            self.increment_roll[i] = increments[1];
+            self.increment_ra[i] = increments[2];
             self.ok[i] = ok;
         }
     }
@@ -355,8 +360,12 @@ impl PointBatch {
     /// The increments `[Δdec, Δroll, Δra]` of every lane after [`PointBatch::run`], by
     /// component (only the lanes stepped are meaningful).
     #[inline(always)]
-    pub fn all_increments(&self) -> &[[f64; MAX_POINTS]; 3] {
-        &self.increments
+    pub fn all_increments(&self) -> [&[f64; MAX_POINTS]; 3] {
+        [
+            &self.increment_dec,
+            &self.increment_roll,
+            &self.increment_ra,
+        ]
     }
 }
 
