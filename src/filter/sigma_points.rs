@@ -42,30 +42,48 @@ impl SigmaWeights {
 
 /// The lower Cholesky factor `L` of a symmetric `P` (only its lower triangle is read),
 /// `None` unless `P` is positive definite. The upper triangle of `L` is zero.
-#[inline]
+#[inline(always)]
 pub fn cholesky_lower<const N: usize>(p: &SMatrix<f64, N, N>) -> Option<SMatrix<f64, N, N>> {
     let mut l = SMatrix::<f64, N, N>::zeros();
+    cholesky_lower_into(p, &mut l).then_some(l)
+}
+
+/// [`cholesky_lower`] into `l` (whose upper triangle must be zero): `false` unless `P`
+/// is positive definite (`l` then partly written).
+#[inline(always)]
+pub fn cholesky_lower_into<const N: usize>(
+    p: &SMatrix<f64, N, N>,
+    l: &mut SMatrix<f64, N, N>,
+) -> bool {
+    // Loops of constant length (the terms outside the triangle skipped), so that the
+    // compiler unrolls them for the N of a filter: the same operations in the same order.
     for j in 0..N {
         let mut diagonal = p[(j, j)];
-        for k in 0..j {
-            diagonal -= l[(j, k)] * l[(j, k)];
+        for k in 0..N {
+            if k < j {
+                diagonal -= l[(j, k)] * l[(j, k)];
+            }
         }
         // Also refuses NaN.
         if diagonal.is_nan() || diagonal <= 0.0 {
-            return None;
+            return false;
         }
         let l_jj = diagonal.sqrt();
         l[(j, j)] = l_jj;
         let inverse = 1.0 / l_jj;
-        for i in j + 1..N {
-            let mut sum = p[(i, j)];
-            for k in 0..j {
-                sum -= l[(i, k)] * l[(j, k)];
+        for i in 0..N {
+            if i > j {
+                let mut sum = p[(i, j)];
+                for k in 0..N {
+                    if k < j {
+                        sum -= l[(i, k)] * l[(j, k)];
+                    }
+                }
+                l[(i, j)] = sum * inverse;
             }
-            l[(i, j)] = sum * inverse;
         }
     }
-    Some(l)
+    true
 }
 
 /// Solves `L·y = b` for lower-triangular `L` (forward substitution), in place.

@@ -41,7 +41,7 @@ pub struct Trig {
 
 impl Trig {
     /// The sines and cosines of `dec_rad` and `roll_rad`.
-    #[inline]
+    #[inline(always)]
     pub fn new(dec_rad: f64, roll_rad: f64) -> Self {
         let (sin_dec, cos_dec) = dec_rad.sin_cos();
         let (sin_roll, cos_roll) = roll_rad.sin_cos();
@@ -53,11 +53,30 @@ impl Trig {
         }
     }
 
-    /// The same for `dec + ddec`, `roll + droll`, by the angle-addition formulas.
-    #[inline]
-    pub fn shifted(&self, ddec_rad: f64, droll_rad: f64) -> Self {
-        let (s_d, c_d) = sin_cos_small(ddec_rad);
-        let (s_r, c_r) = sin_cos_small(droll_rad);
+    /// [`Trig::shifted`] by `(ddec, droll)` and by `(−ddec, −droll)`: the series of
+    /// [`sin_cos_small`] is odd in `x` for the sine and even for the cosine, so the
+    /// second pair costs no evaluation (the same bits as a second call); beyond the
+    /// series, two calls.
+    #[inline(always)]
+    pub fn shifted_pair(&self, ddec_rad: f64, droll_rad: f64) -> (Self, Self) {
+        if ddec_rad.abs() < SMALL && droll_rad.abs() < SMALL {
+            let (s_d, c_d) = sin_cos_small(ddec_rad);
+            let (s_r, c_r) = sin_cos_small(droll_rad);
+            (
+                self.added(s_d, c_d, s_r, c_r),
+                self.added(-s_d, c_d, -s_r, c_r),
+            )
+        } else {
+            (
+                self.shifted(ddec_rad, droll_rad),
+                self.shifted(-ddec_rad, -droll_rad),
+            )
+        }
+    }
+
+    /// The angle-addition formulas with the sines and cosines of the shifts.
+    #[inline(always)]
+    fn added(&self, s_d: f64, c_d: f64, s_r: f64, c_r: f64) -> Self {
         Self {
             sin_dec: self.sin_dec * c_d + self.cos_dec * s_d,
             cos_dec: self.cos_dec * c_d - self.sin_dec * s_d,
@@ -65,11 +84,19 @@ impl Trig {
             cos_roll: self.cos_roll * c_r - self.sin_roll * s_r,
         }
     }
+
+    /// The same for `dec + ddec`, `roll + droll`, by the angle-addition formulas.
+    #[inline(always)]
+    pub fn shifted(&self, ddec_rad: f64, droll_rad: f64) -> Self {
+        let (s_d, c_d) = sin_cos_small(ddec_rad);
+        let (s_r, c_r) = sin_cos_small(droll_rad);
+        self.added(s_d, c_d, s_r, c_r)
+    }
 }
 
 /// `(sin x, cos x)`, by series when `|x| < 0.01` (multiplications by the reciprocal
 /// factorials, no division).
-#[inline]
+#[inline(always)]
 fn sin_cos_small(x: f64) -> (f64, f64) {
     if x.abs() < SMALL {
         let x2 = x * x;
@@ -183,66 +210,116 @@ fn increments_series(
     (increments, ok)
 }
 
-/// The most points one prediction steps: 2·6 + 1, plus one lane so that the batch is a
-/// whole number of vector pairs.
-pub const MAX_POINTS: usize = 14;
+/// The most points one prediction steps: 2·6 + 1, plus lanes so that the batch is a
+/// whole number of 4-lane vectors (the portable path steps 14 of them, the AVX2 path 16).
+pub const MAX_POINTS: usize = 16;
+
+/// Whether this CPU takes the wide-lane path of the filter's hot loops: AVX2 on x86-64
+/// (detected once, then a cached flag). The wide path is the same source compiled with
+/// 4-lane vectors instead of SSE2's 2; Rust never contracts `a·b + c` into an FMA and
+/// "fma" is not enabled, so every operation is the same IEEE `+ − × ÷ √` in the same
+/// order and the results are bit-identical (tested in [`super::ukf`]).
+#[inline]
+pub fn wide_lanes() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Whether this CPU also has AVX-512 (x86-64): the prediction's lanes then run as 8-lane
+/// vectors. `avx512f` implies the FMA instructions, but Rust emits no contracted
+/// `a·b + c` (no fast-math), so the compiler never uses them: the same IEEE operations in
+/// the same order, the same bits (tested in [`super::ukf`], measured on whole flights).
+#[inline]
+pub fn widest_lanes() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
 
 /// A batch of sigma points stepped together: one loop of independent lanes (the series
 /// path has no branch that depends on another lane), the general path afterwards for the
 /// lanes it did not cover.
 #[derive(Clone, Debug)]
 pub struct PointBatch {
-    len: usize,
     sin_dec: [f64; MAX_POINTS],
     cos_dec: [f64; MAX_POINTS],
     sin_roll: [f64; MAX_POINTS],
     cos_roll: [f64; MAX_POINTS],
-    phi: [[f64; MAX_POINTS]; 3],
-    increments: [[f64; MAX_POINTS]; 3],
+    phi_x: [f64; MAX_POINTS],
+    phi_y: [f64; MAX_POINTS],
+    phi_z: [f64; MAX_POINTS],
+    increment_dec: [f64; MAX_POINTS],
+    increment_roll: [f64; MAX_POINTS],
+    increment_ra: [f64; MAX_POINTS],
     ok: [bool; MAX_POINTS],
 }
 
-impl Default for PointBatch {
-    fn default() -> Self {
+impl PointBatch {
+    /// Every lane holding the same point (the centre; the lanes past the points stepped
+    /// keep it, a harmless point).
+    #[inline(always)]
+    pub fn centred(trig: &Trig, rotation_vector_rad: &Vector3<f64>) -> Self {
         Self {
-            len: 0,
-            sin_dec: [0.0; MAX_POINTS],
-            cos_dec: [1.0; MAX_POINTS],
-            sin_roll: [0.0; MAX_POINTS],
-            cos_roll: [1.0; MAX_POINTS],
-            phi: [[0.0; MAX_POINTS]; 3],
-            increments: [[0.0; MAX_POINTS]; 3],
+            sin_dec: [trig.sin_dec; MAX_POINTS],
+            cos_dec: [trig.cos_dec; MAX_POINTS],
+            sin_roll: [trig.sin_roll; MAX_POINTS],
+            cos_roll: [trig.cos_roll; MAX_POINTS],
+            phi_x: [rotation_vector_rad.x; MAX_POINTS],
+            phi_y: [rotation_vector_rad.y; MAX_POINTS],
+            phi_z: [rotation_vector_rad.z; MAX_POINTS],
+            increment_dec: [0.0; MAX_POINTS],
+            increment_roll: [0.0; MAX_POINTS],
+            increment_ra: [0.0; MAX_POINTS],
             ok: [true; MAX_POINTS],
         }
     }
-}
 
-impl PointBatch {
-    /// Adds a point (at most [`MAX_POINTS`]); returns its index.
-    #[inline]
-    pub fn push(&mut self, trig: &Trig, rotation_vector_rad: &Vector3<f64>) -> usize {
-        let i = self.len;
+    /// Sets the rotation vector of lane `i`.
+    #[inline(always)]
+    pub fn set_rotation(&mut self, i: usize, rotation_vector_rad: &Vector3<f64>) {
+        self.phi_x[i] = rotation_vector_rad.x;
+        self.phi_y[i] = rotation_vector_rad.y;
+        self.phi_z[i] = rotation_vector_rad.z;
+    }
+
+    /// Sets the trigonometry of lane `i`.
+    #[inline(always)]
+    pub fn set_trig(&mut self, i: usize, trig: &Trig) {
         self.sin_dec[i] = trig.sin_dec;
         self.cos_dec[i] = trig.cos_dec;
         self.sin_roll[i] = trig.sin_roll;
         self.cos_roll[i] = trig.cos_roll;
-        for axis in 0..3 {
-            self.phi[axis][i] = rotation_vector_rad[axis];
-        }
-        self.len += 1;
-        i
     }
 
-    /// Steps every point ([`step_increments`]).
-    #[inline]
-    pub fn run(&mut self) {
+    /// Steps the first `len` points ([`step_increments`]), as `S` lanes for up to 6
+    /// points, else `L` (`len ≤ S` or `L`, `S`, `L` ≤ [`MAX_POINTS`]: whole vectors of the
+    /// path's width).
+    #[inline(always)]
+    pub fn run<const S: usize, const L: usize>(&mut self, len: usize) {
         // A loop of fixed length (the unused lanes hold a harmless point) vectorises.
-        if self.len <= 6 {
-            self.run_lanes::<6>();
+        let lanes = if len <= 6 {
+            self.run_lanes::<S>();
+            S
         } else {
-            self.run_lanes::<MAX_POINTS>();
+            self.run_lanes::<L>();
+            L
+        };
+        // Usually every lane took the series (one test over the lanes, no branch per lane).
+        if self.ok[..lanes].iter().fold(true, |all, &ok| all & ok) {
+            return;
         }
-        for i in 0..self.len {
+        for i in 0..len {
             if !self.ok[i] {
                 let trig = Trig {
                     sin_dec: self.sin_dec[i],
@@ -250,11 +327,12 @@ impl PointBatch {
                     sin_roll: self.sin_roll[i],
                     cos_roll: self.cos_roll[i],
                 };
-                let phi = Vector3::new(self.phi[0][i], self.phi[1][i], self.phi[2][i]);
-                let increments = step_increments_general(&trig, &phi);
-                for (column, increment) in self.increments.iter_mut().zip(increments) {
-                    column[i] = increment;
-                }
+                let phi = Vector3::new(self.phi_x[i], self.phi_y[i], self.phi_z[i]);
+                [
+                    self.increment_dec[i],
+                    self.increment_roll[i],
+                    self.increment_ra[i],
+                ] = step_increments_general(&trig, &phi);
             }
         }
     }
@@ -268,25 +346,26 @@ impl PointBatch {
                 self.cos_dec[i],
                 self.sin_roll[i],
                 self.cos_roll[i],
-                self.phi[0][i],
-                self.phi[1][i],
-                self.phi[2][i],
+                self.phi_x[i],
+                self.phi_y[i],
+                self.phi_z[i],
             );
-            self.increments[0][i] = increments[0];
-            self.increments[1][i] = increments[1];
-            self.increments[2][i] = increments[2];
+            self.increment_dec[i] = increments[0];
+            self.increment_roll[i] = increments[1];
+            self.increment_ra[i] = increments[2];
             self.ok[i] = ok;
         }
     }
 
-    /// The increments `[Δdec, Δroll, Δra]` of point `i` after [`PointBatch::run`].
-    #[inline]
-    pub fn increments(&self, i: usize) -> Vector3<f64> {
-        Vector3::new(
-            self.increments[0][i],
-            self.increments[1][i],
-            self.increments[2][i],
-        )
+    /// The increments `[Δdec, Δroll, Δra]` of every lane after [`PointBatch::run`], by
+    /// component (only the lanes stepped are meaningful).
+    #[inline(always)]
+    pub fn all_increments(&self) -> [&[f64; MAX_POINTS]; 3] {
+        [
+            &self.increment_dec,
+            &self.increment_roll,
+            &self.increment_ra,
+        ]
     }
 }
 
@@ -366,6 +445,27 @@ mod tests {
                     error_rad < 1e-14,
                     "{attitude:?}, φ {phi:?}: {error_rad:e} rad"
                 );
+            }
+        }
+    }
+
+    #[test]
+    fn shifted_pair_is_two_shifts_to_the_bit() {
+        let mut rng = TestRng(0x51f7_0001);
+        let trig = Trig::new(0.4, -2.0);
+        for _ in 0..5000 {
+            let scale = rng.log_range(1e-12, 0.05);
+            let (ddec, droll) = (rng.range(-scale, scale), rng.range(-scale, scale));
+            let (up, down) = trig.shifted_pair(ddec, droll);
+            assert_eq!(up, trig.shifted(ddec, droll));
+            let want = trig.shifted(-ddec, -droll);
+            for (a, b) in [
+                (down.sin_dec, want.sin_dec),
+                (down.cos_dec, want.cos_dec),
+                (down.sin_roll, want.sin_roll),
+                (down.cos_roll, want.cos_roll),
+            ] {
+                assert_eq!(a.to_bits(), b.to_bits(), "{ddec:e}, {droll:e}");
             }
         }
     }

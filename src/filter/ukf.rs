@@ -32,8 +32,8 @@ use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 use super::config::FilterConfig;
 use super::inputs::{BiasModel, CameraFix, GyroModel};
 use super::output::SkyInnovation;
-use super::sigma_points::{SigmaWeights, cholesky_lower};
-use super::step::{PointBatch, Trig};
+use super::sigma_points::{SigmaWeights, cholesky_lower_into};
+use super::step::{MAX_POINTS, PointBatch, Trig};
 use crate::model::units::{wrap_pi, wrap_two_pi};
 
 /// State indices.
@@ -160,6 +160,11 @@ impl<const N: usize> UkfState<N> {
     /// One prediction step of `dt_s` with the (lag-corrected, and for the backward pass
     /// negated) reading held; `dt_full_s` is the whole gyro step when this is part of a
     /// step split at a solution. `Err` when the covariance is not positive definite.
+    ///
+    /// On a CPU with AVX2 the same code runs compiled for 4-lane vectors, with AVX-512 for
+    /// 8 ([`super::step::wide_lanes`], [`super::step::widest_lanes`]); the result is the
+    /// same to the bit.
+    #[inline]
     pub fn predict(
         &mut self,
         model: &StepModel,
@@ -167,7 +172,75 @@ impl<const N: usize> UkfState<N> {
         dt_s: f64,
         dt_full_s: f64,
     ) -> Result<(), NotPositiveDefinite> {
-        let l = cholesky_lower(&self.p).ok_or(NotPositiveDefinite)?;
+        #[cfg(target_arch = "x86_64")]
+        if super::step::widest_lanes() {
+            // SAFETY: the CPU has AVX-512F (checked by `widest_lanes`).
+            return unsafe { self.predict_avx512(model, reading_rad_s, dt_s, dt_full_s) };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if super::step::wide_lanes() {
+            // SAFETY: the CPU has AVX2 (checked by `wide_lanes`).
+            return unsafe { self.predict_avx2(model, reading_rad_s, dt_s, dt_full_s) };
+        }
+        self.predict_portable(model, reading_rad_s, dt_s, dt_full_s)
+    }
+
+    /// [`UkfState::predict`] compiled for the baseline target (SSE2 on x86-64).
+    #[inline(never)]
+    pub fn predict_portable(
+        &mut self,
+        model: &StepModel,
+        reading_rad_s: &Vector3<f64>,
+        dt_s: f64,
+        dt_full_s: f64,
+    ) -> Result<(), NotPositiveDefinite> {
+        self.predict_lanes::<6, 14>(model, reading_rad_s, dt_s, dt_full_s)
+    }
+
+    /// [`UkfState::predict`] compiled with AVX2 (no FMA: the same roundings).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    #[inline(never)]
+    unsafe fn predict_avx2(
+        &mut self,
+        model: &StepModel,
+        reading_rad_s: &Vector3<f64>,
+        dt_s: f64,
+        dt_full_s: f64,
+    ) -> Result<(), NotPositiveDefinite> {
+        self.predict_lanes::<8, 16>(model, reading_rad_s, dt_s, dt_full_s)
+    }
+
+    /// [`UkfState::predict`] compiled with AVX-512F (8-lane vectors; no contraction into
+    /// FMA: the same roundings).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx512f")]
+    #[inline(never)]
+    unsafe fn predict_avx512(
+        &mut self,
+        model: &StepModel,
+        reading_rad_s: &Vector3<f64>,
+        dt_s: f64,
+        dt_full_s: f64,
+    ) -> Result<(), NotPositiveDefinite> {
+        self.predict_lanes::<8, 16>(model, reading_rad_s, dt_s, dt_full_s)
+    }
+
+    /// The prediction, the sigma points stepped as `S` (3 states) or `L` (6 states) lanes.
+    // The indices are the equations' (rows, angles, columns, lanes).
+    #[allow(clippy::needless_range_loop)]
+    #[inline(always)]
+    fn predict_lanes<const S: usize, const L: usize>(
+        &mut self,
+        model: &StepModel,
+        reading_rad_s: &Vector3<f64>,
+        dt_s: f64,
+        dt_full_s: f64,
+    ) -> Result<(), NotPositiveDefinite> {
+        let mut l = SMatrix::<f64, N, N>::zeros();
+        if !cholesky_lower_into(&self.p, &mut l) {
+            return Err(NotPositiveDefinite);
+        }
         let w = model.weights;
         let spread = w.spread;
         let m_scaled = &model.camera_from_gyro_scaled;
@@ -176,67 +249,74 @@ impl<const N: usize> UkfState<N> {
         // A point's bias deviation δb = spread·L[3.., j] lowers the rate: φ = M·(g − b − δb)·dt,
         // so its rotation deviation is Σᵣ (spread·dt·Mᵣ)·L[r, j].
         let m_spread = m_scaled * (dt_s * spread);
-        // The centre, then the ± points of each column, stepped as one batch.
-        let mut batch = PointBatch::default();
-        batch.push(&trig, &rotation_vector);
-        for j in 0..N {
-            // Points of columns ≥ 2 keep dec and roll; with no bias rows they also keep
-            // the rate, so they move exactly as the centre does.
-            if j >= 2 && N <= 3 {
-                continue;
-            }
+        // Points of columns ≥ 2 keep dec and roll; with no bias rows they also keep the
+        // rate, so they move exactly as the centre does and are left out.
+        let columns = if N <= 3 { 2 } else { N };
+        let lanes = if N <= 3 { S } else { L };
+        // The centre in every lane, then the + point of column j in lane 1 + j and its −
+        // point in lane 1 + columns + j, stepped as one batch.
+        let mut batch = PointBatch::centred(&trig, &rotation_vector);
+        for j in 0..columns {
             let mut rotation_deviation = Vector3::zeros();
             for r in 3.max(j)..N {
                 rotation_deviation += m_spread.column(r - 3) * l[(r, j)];
             }
+            let (plus, minus) = (1 + j, 1 + columns + j);
+            batch.set_rotation(plus, &(rotation_vector - rotation_deviation));
+            batch.set_rotation(minus, &(rotation_vector + rotation_deviation));
             if j < 2 {
-                let (ddec, droll) = (l[(DEC, j)] * spread, l[(ROLL, j)] * spread);
-                batch.push(
-                    &trig.shifted(ddec, droll),
-                    &(rotation_vector - rotation_deviation),
-                );
-                batch.push(
-                    &trig.shifted(-ddec, -droll),
-                    &(rotation_vector + rotation_deviation),
-                );
-            } else {
-                batch.push(&trig, &(rotation_vector - rotation_deviation));
-                batch.push(&trig, &(rotation_vector + rotation_deviation));
+                let (up, down) = trig.shifted_pair(l[(DEC, j)] * spread, l[(ROLL, j)] * spread);
+                batch.set_trig(plus, &up);
+                batch.set_trig(minus, &down);
             }
         }
-        batch.run();
-        let centre = batch.increments(0);
+        batch.run::<S, L>(2 * columns + 1);
+        let increments = batch.all_increments();
+        let centre = Vector3::new(increments[0][0], increments[1][0], increments[2][0]);
 
-        // Angle deviations of the propagated points from the propagated centre, summed:
-        // Σ L[r, j]·(e₊ⱼ − e₋ⱼ) (X before its factor w·spread), Σ (e₊ + e₋), and the
-        // lower triangle of Σ e·eᵀ.
-        let mut x_cross = [[0.0f64; 3]; N];
+        // Angle deviations of the propagated points from the propagated centre, e₊ⱼ and
+        // e₋ⱼ, and per column their difference, their sum and the products of Σ e·eᵀ's
+        // lower triangle (all in lanes over the columns).
+        let mut e = [[0.0f64; MAX_POINTS]; 3];
+        for (deviation, increment) in e.iter_mut().zip(increments) {
+            for i in 0..lanes {
+                deviation[i] = increment[i] - increment[0];
+            }
+        }
+        let mut difference = [[0.0f64; N]; 3];
+        let mut sum = [[0.0f64; N]; 3];
+        for a in 0..3 {
+            for j in 0..columns {
+                let (e_plus, e_minus) = (e[a][1 + j], e[a][1 + columns + j]);
+                difference[a][j] = e_plus - e_minus;
+                sum[a][j] = e_plus + e_minus;
+            }
+        }
+        let mut products = [[0.0f64; N]; 6];
+        let mut k = 0;
+        for a in 0..3 {
+            for b in 0..=a {
+                for j in 0..columns {
+                    let (plus, minus) = (1 + j, 1 + columns + j);
+                    products[k][j] = e[a][plus] * e[b][plus] + e[a][minus] * e[b][minus];
+                }
+                k += 1;
+            }
+        }
+        // Summed over the columns in order: Σ L[r, j]·(e₊ⱼ − e₋ⱼ) (X before its factor
+        // w·spread; rows r < j add L's exact zeros), Σ (e₊ + e₋), Σ e·eᵀ.
+        let mut x_cross = [[0.0f64; N]; 3];
         let mut mean_shift = [0.0f64; 3];
         let mut second_order = [0.0f64; 6];
-        let mut point = 1;
-        for j in 0..N {
-            if j >= 2 && N <= 3 {
-                continue;
-            }
-            let e_plus = batch.increments(point) - centre;
-            let e_minus = batch.increments(point + 1) - centre;
-            point += 2;
-            let difference = e_plus - e_minus;
-            for (r, row) in x_cross.iter_mut().enumerate().skip(j) {
-                let l_rj = l[(r, j)];
-                for a in 0..3 {
-                    row[a] += l_rj * difference[a];
-                }
-            }
+        for j in 0..columns {
             for a in 0..3 {
-                mean_shift[a] += e_plus[a] + e_minus[a];
-            }
-            let mut k = 0;
-            for a in 0..3 {
-                for b in 0..=a {
-                    second_order[k] += e_plus[a] * e_plus[b] + e_minus[a] * e_minus[b];
-                    k += 1;
+                for r in 0..N {
+                    x_cross[a][r] += l[(r, j)] * difference[a][j];
                 }
+                mean_shift[a] += sum[a][j];
+            }
+            for k in 0..6 {
+                second_order[k] += products[k][j];
             }
         }
         let cross_scale = w.other * spread;
@@ -244,25 +324,25 @@ impl<const N: usize> UkfState<N> {
             *shift *= w.other;
         }
         let centre_weight = w.cov_centre - 1.0 - w.mean_centre;
-        let noise = self.angle_noise(model, &trig, dt_s, dt_full_s);
+        let noise = angle_noise(model, &trig, dt_s, dt_full_s);
 
         // P' = P + X·Eᵀ + E·Xᵀ + (angle block terms) + Q_bias.
         let mut k = 0;
         for a in 0..3 {
             for b in 0..=a {
-                let change = cross_scale * (x_cross[a][b] + x_cross[b][a])
+                let change = cross_scale * (x_cross[b][a] + x_cross[a][b])
                     + second_order[k] * w.other
                     + mean_shift[a] * mean_shift[b] * centre_weight
-                    + noise[(a, b)];
+                    + noise[k];
                 k += 1;
                 let value = self.p[(a, b)] + change;
                 self.p[(a, b)] = value;
                 self.p[(b, a)] = value;
             }
         }
-        for (r, row) in x_cross.iter().enumerate().skip(3) {
-            for (a, cross) in row.iter().enumerate() {
-                let value = self.p[(r, a)] + cross_scale * cross;
+        for r in 3..N {
+            for a in 0..3 {
+                let value = self.p[(r, a)] + cross_scale * x_cross[a][r];
                 self.p[(r, a)] = value;
                 self.p[(a, r)] = value;
             }
@@ -272,32 +352,6 @@ impl<const N: usize> UkfState<N> {
         self.x[ROLL] = wrap_pi(self.x[ROLL] + centre[1] + mean_shift[1]);
         self.x[RA] = wrap_two_pi(self.x[RA] + centre[2] + mean_shift[2]);
         Ok(())
-    }
-
-    /// `Q_angles = T·C·Tᵀ·dt_full·dt`, T eq. 1's matrix (rows dec, roll, ra) at the start.
-    #[inline]
-    fn angle_noise(
-        &self,
-        model: &StepModel,
-        trig: &Trig,
-        dt_s: f64,
-        dt_full_s: f64,
-    ) -> Matrix3<f64> {
-        let (s_roll, c_roll) = (trig.sin_roll, trig.cos_roll);
-        let sec_dec = 1.0 / trig.cos_dec;
-        let tan_dec = trig.sin_dec * sec_dec;
-        #[rustfmt::skip]
-        let t = Matrix3::new(
-            c_roll,            0.0, s_roll,
-            s_roll * tan_dec,  1.0, -c_roll * tan_dec,
-            -s_roll * sec_dec, 0.0, c_roll * sec_dec,
-        );
-        let cov = if dt_full_s > model.gap_limit_s {
-            &model.rate_noise_cov_gap
-        } else {
-            &model.rate_noise_cov
-        };
-        t * cov * t.transpose() * (dt_full_s * dt_s)
     }
 
     /// The innovation of a solution against this (predicted) state, and, unless the gate
@@ -352,6 +406,59 @@ impl<const N: usize> UkfState<N> {
         self.p = (p + p.transpose()) * 0.5;
         Ok(innovation)
     }
+}
+
+/// The lower triangle (`(a, b)`, `b ≤ a`, row by row) of `Q_angles = T·C·Tᵀ·dt_full·dt`,
+/// T eq. 1's matrix (rows dec, roll, ra) at the start of the step:
+///
+/// ```text
+///     ⎡  cos r           0   sin r        ⎤
+/// T = ⎢  sin r·tan d     1  −cos r·tan d  ⎥
+///     ⎣ −sin r·sec d     0   cos r·sec d  ⎦
+/// ```
+///
+/// The products of `(T·C)·Tᵀ` in nalgebra's order, less those with T's exact zeros and
+/// ones (the same roundings: tested against the matrix product).
+#[inline(always)]
+fn angle_noise(model: &StepModel, trig: &Trig, dt_s: f64, dt_full_s: f64) -> [f64; 6] {
+    let (s_roll, c_roll) = (trig.sin_roll, trig.cos_roll);
+    let sec_dec = 1.0 / trig.cos_dec;
+    let tan_dec = trig.sin_dec * sec_dec;
+    let t = [
+        [c_roll, 0.0, s_roll],
+        [s_roll * tan_dec, 1.0, -c_roll * tan_dec],
+        [-s_roll * sec_dec, 0.0, c_roll * sec_dec],
+    ];
+    let c = if dt_full_s > model.gap_limit_s {
+        &model.rate_noise_cov_gap
+    } else {
+        &model.rate_noise_cov
+    };
+    // A = T·C; rows 0 and 2 of T have a zero in the middle, row 1 a one.
+    let mut tc = [[0.0f64; 3]; 3];
+    for j in 0..3 {
+        tc[0][j] = t[0][0] * c[(0, j)] + t[0][2] * c[(2, j)];
+        tc[1][j] = (t[1][0] * c[(0, j)] + c[(1, j)]) + t[1][2] * c[(2, j)];
+        tc[2][j] = t[2][0] * c[(0, j)] + t[2][2] * c[(2, j)];
+    }
+    let scale = dt_full_s * dt_s;
+    // (A·Tᵀ)[a][b] = Σⱼ A[a][j]·T[b][j]; T[b][1] is 0 for b = 0, 2 and 1 for b = 1.
+    let entry = |a: usize, b: usize| -> f64 {
+        let sum = if b == 1 {
+            (tc[a][0] * t[1][0] + tc[a][1]) + tc[a][2] * t[1][2]
+        } else {
+            tc[a][0] * t[b][0] + tc[a][2] * t[b][2]
+        };
+        sum * scale
+    };
+    [
+        entry(0, 0),
+        entry(1, 0),
+        entry(1, 1),
+        entry(2, 0),
+        entry(2, 1),
+        entry(2, 2),
+    ]
 }
 
 #[cfg(test)]
@@ -497,29 +604,38 @@ mod tests {
         StepModel::new(&model, &config, n)
     }
 
+    /// A random prediction: model, state, reading, `dt_s`, `dt_full_s`. Rates up to 2°/s,
+    /// steps from one sample to a long gap (the general path), some split.
+    fn random_case<const N: usize>(
+        rng: &mut TestRng,
+        case: usize,
+    ) -> (StepModel, UkfState<N>, Vector3<f64>, f64, f64) {
+        let alpha = if case % 3 == 2 { 0.5 } else { 1.0 };
+        let model = step_model(N, rng, alpha);
+        let state = random_state::<N>(rng);
+        let rate = rng.log_range(1e-5, 0.035);
+        let reading = Vector3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+        ) * rate;
+        let dt_full_s = if case % 10 == 9 {
+            rng.range(0.5, 3.0)
+        } else {
+            1.0 / 100.16
+        };
+        let dt_s = if case % 4 == 3 {
+            dt_full_s * rng.range(0.0, 1.0)
+        } else {
+            dt_full_s
+        };
+        (model, state, reading, dt_s, dt_full_s)
+    }
+
     fn check<const N: usize>(seed: u64) {
         let mut rng = TestRng(seed);
         for case in 0..3000 {
-            let alpha = if case % 3 == 2 { 0.5 } else { 1.0 };
-            let model = step_model(N, &mut rng, alpha);
-            let state = random_state::<N>(&mut rng);
-            // Rates up to 2°/s, steps from one sample to a long gap (the general path).
-            let rate = rng.log_range(1e-5, 0.035);
-            let reading = Vector3::new(
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-                rng.range(-1.0, 1.0),
-            ) * rate;
-            let dt_full_s = if case % 10 == 9 {
-                rng.range(0.5, 3.0)
-            } else {
-                1.0 / 100.16
-            };
-            let dt_s = if case % 4 == 3 {
-                dt_full_s * rng.range(0.0, 1.0)
-            } else {
-                dt_full_s
-            };
+            let (model, state, reading, dt_s, dt_full_s) = random_case::<N>(&mut rng, case);
             let mut fast = state;
             fast.predict(&model, &reading, dt_s, dt_full_s)
                 .expect("positive definite");
@@ -562,5 +678,135 @@ mod tests {
     fn prediction_matches_the_plain_unscented_transform() {
         check::<6>(0x0b5e_0006);
         check::<3>(0x0b5e_0003);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    fn same_bits<const N: usize>(a: &UkfState<N>, b: &UkfState<N>) -> bool {
+        let bits = |s: &UkfState<N>| -> Vec<u64> {
+            s.x.iter().chain(s.p.iter()).map(|v| v.to_bits()).collect()
+        };
+        bits(a) == bits(b)
+    }
+
+    /// The AVX2 and AVX-512 predictions against the portable one: the same bits, on random
+    /// states and along a long run of steps with updates (a converged filter). Skipped (and
+    /// said so) on a CPU without AVX2, where only the portable path exists; the AVX-512
+    /// comparison needs a CPU with AVX-512F.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn avx2_and_portable_predictions_agree_to_the_bit() {
+        if !crate::filter::step::wide_lanes() {
+            eprintln!("no AVX2 on this CPU: only the portable path runs; nothing to compare");
+            return;
+        }
+        fn paths<const N: usize>(seed: u64) {
+            let mut rng = TestRng(seed);
+            for case in 0..3000 {
+                let (model, state, reading, dt_s, dt_full_s) = random_case::<N>(&mut rng, case);
+                let (mut wide, mut portable) = (state, state);
+                // SAFETY: the CPU has AVX2 (checked above).
+                let wide_result = unsafe { wide.predict_avx2(&model, &reading, dt_s, dt_full_s) };
+                let portable_result = portable.predict_portable(&model, &reading, dt_s, dt_full_s);
+                assert_eq!(wide_result, portable_result, "case {case}");
+                assert!(
+                    same_bits(&wide, &portable),
+                    "case {case}: {wide:?} vs {portable:?}"
+                );
+                if crate::filter::step::widest_lanes() {
+                    let mut widest = state;
+                    // SAFETY: the CPU has AVX-512F (checked).
+                    let widest_result =
+                        unsafe { widest.predict_avx512(&model, &reading, dt_s, dt_full_s) };
+                    assert_eq!(widest_result, portable_result, "case {case}");
+                    assert!(same_bits(&widest, &portable), "case {case}: AVX-512");
+                }
+            }
+            // A run: 100.16 Hz, a solution every 40 s where the filter already is.
+            let model = step_model(N, &mut rng, 1.0);
+            let start = random_state::<N>(&mut rng);
+            let (mut wide, mut portable, mut widest) = (start, start, start);
+            let has_avx512 = crate::filter::step::widest_lanes();
+            let mut reading = Vector3::new(1e-3, -2e-3, 5e-4);
+            for k in 0..40_000 {
+                reading += Vector3::new(
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                    rng.range(-1.0, 1.0),
+                ) * 1e-5;
+                // SAFETY: as above.
+                unsafe { wide.predict_avx2(&model, &reading, 0.01, 0.01) }.expect("pd");
+                portable
+                    .predict_portable(&model, &reading, 0.01, 0.01)
+                    .expect("pd");
+                if has_avx512 {
+                    // SAFETY: the CPU has AVX-512F (checked).
+                    unsafe { widest.predict_avx512(&model, &reading, 0.01, 0.01) }.expect("pd");
+                } else {
+                    widest = portable;
+                }
+                if k % 4000 == 0 {
+                    for state in [&mut wide, &mut portable, &mut widest] {
+                        let fix = CameraFix {
+                            attitude: crate::model::attitude::Attitude::new(
+                                state.x[RA] + 1e-5,
+                                state.x[DEC] - 1e-5,
+                                state.x[ROLL],
+                            ),
+                            sigma_dec_rad: 1e-5,
+                            sigma_roll_rad: 1e-4,
+                            sigma_ra_rad: 1e-5,
+                            t: crate::model::time::Timestamp::from_nanos(0),
+                            camera: 0,
+                        };
+                        state.update(&fix, None).expect("pd");
+                    }
+                }
+                assert!(same_bits(&wide, &portable), "step {k}");
+                assert!(same_bits(&widest, &portable), "step {k}: AVX-512");
+            }
+        }
+        paths::<6>(0x0a5c_0006);
+        paths::<3>(0x0a5c_0003);
+    }
+
+    /// [`angle_noise`] gives the bits of the matrix product it replaces.
+    #[test]
+    fn angle_noise_is_the_matrix_product_to_the_bit() {
+        let mut rng = TestRng(0x7c7_0001);
+        for case in 0..2000 {
+            let model = step_model(6, &mut rng, 1.0);
+            let trig = Trig::new(rng.range(-1.5, 1.5), rng.range(-3.2, 3.2));
+            let dt_full_s = if case % 2 == 0 { 0.01 } else { 2.0 };
+            let dt_s = dt_full_s * rng.range(0.0, 1.0);
+            let sec_dec = 1.0 / trig.cos_dec;
+            let tan_dec = trig.sin_dec * sec_dec;
+            let (s_roll, c_roll) = (trig.sin_roll, trig.cos_roll);
+            #[rustfmt::skip]
+            let t = Matrix3::new(
+                c_roll,            0.0, s_roll,
+                s_roll * tan_dec,  1.0, -c_roll * tan_dec,
+                -s_roll * sec_dec, 0.0, c_roll * sec_dec,
+            );
+            let cov = if dt_full_s > model.gap_limit_s {
+                &model.rate_noise_cov_gap
+            } else {
+                &model.rate_noise_cov
+            };
+            let want = t * cov * t.transpose() * (dt_full_s * dt_s);
+            let got = angle_noise(&model, &trig, dt_s, dt_full_s);
+            let mut k = 0;
+            for a in 0..3 {
+                for b in 0..=a {
+                    assert_eq!(
+                        got[k].to_bits(),
+                        want[(a, b)].to_bits(),
+                        "case {case}: Q[{a},{b}] {:e} vs {:e}",
+                        got[k],
+                        want[(a, b)]
+                    );
+                    k += 1;
+                }
+            }
+        }
     }
 }
