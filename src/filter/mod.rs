@@ -20,11 +20,13 @@
 //! estimate after the updates at `t ≤ t_k` with the backward *prediction* from the
 //! solutions at `t > t_k` ([`pass`]).
 //!
-//! **Speed** (2-core Xeon at 2.6 GHz, baseline x86-64 build, CPU time of one thread,
-//! forward + backward + average per gyro sample): ~0.6 µs with 3 states, ~1.2 µs with 6
-//! (callgrind: ~5.0 k and ~11.1 k instructions per sample, of which each prediction step
-//! is ~2.0 k and ~4.7 k); the 7 or 13 exact sigma-point steps run as vector lanes
-//! ([`step::PointBatch`]). The forward and backward passes of a run go in parallel
+//! **Speed** (2-core Xeon at 2.6 GHz, CPU time of one thread, forward + backward +
+//! average per gyro sample): ~0.5 µs with 3 states, ~0.95 µs with 6 (callgrind, AVX2
+//! build: ~3.3 k and ~6.0 k instructions per sample). The 7 or 13 exact sigma-point steps
+//! run as vector lanes ([`step::PointBatch`]); the prediction is compiled for the
+//! baseline (SSE2), AVX2 and AVX-512F and the build is picked at run time — the same IEEE
+//! operations in the same order (Rust never fuses a multiply and an add), so the same
+//! bits on every build (tested). The forward and backward passes of a run go in parallel
 //! ([`pass`]), segments too. `tools/bench-filter` and the ignored
 //! `filter::tests::segments::{bench_filter_alone, speed_of_the_parts}` measure it.
 

@@ -53,6 +53,12 @@ impl Timestamp {
     /// nanoseconds first, so it is exact to the f64 rounding of the result.
     pub fn seconds_since(self, earlier: Timestamp) -> f64 {
         let diff_ns = i128::from(self.0) - i128::from(earlier.0);
+        // The same split in 64-bit arithmetic when the difference fits (292 years): an
+        // i128 division is a library call, and the filter takes this once per sample.
+        if let Ok(diff_ns) = i64::try_from(diff_ns) {
+            let nanos_per_sec = NANOS_PER_SEC as i64;
+            return (diff_ns / nanos_per_sec) as f64 + (diff_ns % nanos_per_sec) as f64 * 1e-9;
+        }
         // Split so that both parts convert to f64 exactly (|diff| < 2^64 ns).
         let whole_s = diff_ns / i128::from(NANOS_PER_SEC);
         let frac_ns = diff_ns % i128::from(NANOS_PER_SEC);
@@ -481,6 +487,25 @@ mod tests {
             Timestamp(u64::MAX).seconds_since(Timestamp(0)),
             1.8446744073709552e10
         );
+        // The 64-bit path gives the 128-bit split's bits, either side of the i64 limit.
+        let split = |a: u64, b: u64| {
+            let d = i128::from(a) - i128::from(b);
+            let n = i128::from(NANOS_PER_SEC);
+            (d / n) as f64 + (d % n) as f64 * 1e-9
+        };
+        for (a, b) in [
+            (t0.0, t1.0),
+            (t1.0 + 9_984_025, t1.0),
+            (t0.0, 7),
+            (u64::MAX, 0),
+            (0, u64::MAX),
+            (i64::MAX as u64, 0),
+            (i64::MAX as u64 + 1, 0),
+            (0, i64::MAX as u64 + 1),
+        ] {
+            let got = Timestamp(a).seconds_since(Timestamp(b));
+            assert_eq!(got.to_bits(), split(a, b).to_bits(), "{a} - {b}");
+        }
         assert_eq!(t0.offset_by_s(1.5), Some(Timestamp(t0.0 + 1_500_000_000)));
         assert_eq!(t0.offset_by_s(-1e-9), Some(Timestamp(t0.0 - 1)));
         assert_eq!(t0.offset_by_s(0.4e-9), Some(t0));
