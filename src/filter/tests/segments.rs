@@ -296,7 +296,8 @@ fn speed_of_the_step() {
 /// The filter alone on an in-memory flight (forward + backward + average), the benchmark
 /// of `tools/bench-filter`: `GYROSTAR_BENCH_HOURS` (default 1), `GYROSTAR_BENCH_STATES`
 /// (3 or 6, default 6), `GYROSTAR_BENCH_THREADS` (default 1), `GYROSTAR_BENCH_SINGLE=1` to
-/// run `reconstruct` (the whole flight as one segment) instead of `reconstruct_segmented`.
+/// run `reconstruct` (the whole flight as one segment) instead of `reconstruct_segmented`,
+/// `GYROSTAR_BENCH_PASS_INTERVAL_S` (default 1, the command's; 0 every sample).
 /// `GYROSTAR_BENCH_DUMP=FILE` writes the averaged (dec, roll, ra) of every sample;
 /// `GYROSTAR_BENCH_COMPARE=FILE` prints the largest difference from such a file, in
 /// arcsec (to check that a faster filter computes the same thing).
@@ -327,7 +328,15 @@ fn bench_filter_alone() {
         seed: 0x6_0003,
         ..Scenario::default()
     });
-    let config = FilterConfig::default();
+    // The passes' and biases' estimates kept as `reconstruct` keeps them by default
+    // (every 1 s); `GYROSTAR_BENCH_PASS_INTERVAL_S=0` keeps them at every sample
+    // (`--full-rate`).
+    let interval_s = env("GYROSTAR_BENCH_PASS_INTERVAL_S", 1.0);
+    let config = FilterConfig {
+        pass_output_interval_s: Some(interval_s),
+        bias_output_interval_s: Some(interval_s),
+        ..FilterConfig::default()
+    };
     let n = sim.gyro.len() as f64;
     let start = Instant::now();
     let (recon, cpu_s) = in_pool_timed(threads, || {
@@ -339,8 +348,9 @@ fn bench_filter_alone() {
     });
     let wall_s = start.elapsed().as_secs_f64();
     eprintln!(
-        "bench-filter: {hours} h, {states} states, {} on {threads} thread(s): {} samples, \
-         {wall_s:.3} s wall, {:.0} samples/s, {:.3} µs/sample wall{}",
+        "bench-filter: {hours} h, {states} states, passes kept every {interval_s} s, {} on \
+         {threads} thread(s): {} samples, {wall_s:.3} s wall, {:.0} samples/s, {:.3} µs/sample \
+         wall{}",
         if single {
             "reconstruct"
         } else {
