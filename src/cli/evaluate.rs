@@ -605,6 +605,10 @@ fn theory_inputs(
         gyro_white_noise_rad_s: white,
         sample_period_s: dt_s,
         sigma_sc_rad,
+        gyro_bias_random_walk_rad_s_per_sqrt_s: parsed
+            .boxes
+            .get(&gyro_box)
+            .and_then(|b| b.bias_random_walk_rad_s_per_sqrt_s),
     }))
 }
 

@@ -7,7 +7,10 @@ use crate::eval::metrics::{
     Confidence, Nees, ParentDifference, SkySigma, UkfEstimate, confidence, nees, parent_difference,
     ukf_estimate,
 };
-use crate::eval::six_state::{SixStateDifference, six_state_difference, six_state_with_white};
+use crate::eval::six_state::{
+    MismatchedDifference, SixStateDifference, six_state_difference, six_state_mismatched,
+    six_state_with_white,
+};
 use crate::eval::smoother::{TwoStateDifference, two_state_difference};
 use crate::eval::star_camera::{
     CurveOptions, GrowthModel, ResidualSample, StarCameraDifference, star_camera_difference,
@@ -30,6 +33,9 @@ pub struct TheoryInputs {
     pub sample_period_s: f64,
     /// The star camera's σ on the sky, rad.
     pub sigma_sc_rad: f64,
+    /// The gyro bias random walk the filter assumed
+    /// (`gyro_box.X.bias_random_walk_rad_s_per_sqrt_s`), rad/s/√s.
+    pub gyro_bias_random_walk_rad_s_per_sqrt_s: Option<f64>,
 }
 
 /// Everything the evaluation reads, as plain slices.
@@ -143,6 +149,10 @@ pub struct Evaluation {
     /// same with the white level pinned at the instrument's gyro white noise.
     pub six_state: Option<SixStateDifference>,
     pub six_state_white_from_instrument: Option<SixStateDifference>,
+    /// The mismatched model with a Gauss–Markov rate error through the filter's own
+    /// gains (`eval::six_state::six_state_mismatched`): white level pinned, and free.
+    pub six_state_mismatched: Option<MismatchedDifference>,
+    pub six_state_mismatched_free: Option<MismatchedDifference>,
     /// Residuals left out as warm-up (forward, backward).
     pub warm_up_left_out: (usize, usize),
     pub theory: Option<Theory>,
@@ -288,6 +298,22 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
         ),
         _ => None,
     };
+    let mismatched = |pin_white: bool| match (inputs.attitudes, inputs.theory) {
+        (Some(attitudes), Some(t)) => six_state_mismatched(
+            inputs.residual_times,
+            inputs.residuals,
+            &residuals,
+            inputs.sample_times,
+            attitudes,
+            &throws,
+            t.gyro_white_noise_rad_s.powi(2) * t.sample_period_s,
+            t.gyro_bias_random_walk_rad_s_per_sqrt_s.map(|q| q.powi(2)),
+            pin_white,
+        ),
+        _ => None,
+    };
+    let six_state_mismatched = mismatched(true);
+    let six_state_mismatched_free = mismatched(false);
     let theory = inputs
         .theory
         .and_then(|t| theory_for(t, &samples_per_throw, &selection, star_camera.as_ref()));
@@ -336,6 +362,8 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
         two_state,
         six_state,
         six_state_white_from_instrument,
+        six_state_mismatched,
+        six_state_mismatched_free,
         warm_up_left_out,
         theory,
         map_domain,

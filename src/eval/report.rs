@@ -233,6 +233,49 @@ pub struct SixStateReport {
     /// The white level pinned at the instrument record's gyro white noise, the rate
     /// random walks fitted (None without the record's white noise).
     pub white_from_instrument: Option<SixStateFigures>,
+    /// The mismatched model with a Gauss–Markov rate error seen through the filter's
+    /// own gains, the white level pinned at the instrument's (None without the record's
+    /// white noise and bias random walk), and the same with the white level free.
+    pub mismatched: Option<MismatchedFigures>,
+    pub mismatched_free: Option<MismatchedFigures>,
+}
+
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct MismatchedFigures {
+    pub rms_arcsec: f64,
+    pub dec_rms_arcsec: f64,
+    pub cross_dec_rms_arcsec: f64,
+    /// The fitted true errors per camera axis: white, rate random walk, Gauss–Markov
+    /// rate variance and its correlation time.
+    pub a_arcsec2_per_s: [f64; 3],
+    pub q_arcsec2_per_s3: [f64; 3],
+    pub gm_arcsec2_per_s2: [f64; 3],
+    pub tau_s: f64,
+    pub white_pinned: bool,
+    pub nll: f64,
+    pub nll_per_tau: Vec<f64>,
+    pub evaluations: usize,
+    pub n_throws: usize,
+    pub n_samples: usize,
+}
+
+fn mismatched_figures(m: &crate::eval::six_state::MismatchedDifference) -> MismatchedFigures {
+    let a2 = crate::model::units::rad_to_arcsec(1.0).powi(2);
+    MismatchedFigures {
+        rms_arcsec: rad_to_arcsec(m.rms.pooled_rad),
+        dec_rms_arcsec: rad_to_arcsec(m.rms.dec_rad),
+        cross_dec_rms_arcsec: rad_to_arcsec(m.rms.cross_dec_rad),
+        a_arcsec2_per_s: m.a_rad2_per_s.map(|v| v * a2),
+        q_arcsec2_per_s3: m.q_rad2_per_s3.map(|v| v * a2),
+        gm_arcsec2_per_s2: m.gm_rad2_per_s2.map(|v| v * a2),
+        tau_s: m.tau_s,
+        white_pinned: m.white_pinned,
+        nll: m.nll,
+        nll_per_tau: m.nll_per_tau.clone(),
+        evaluations: m.evaluations,
+        n_throws: m.n_throws,
+        n_samples: m.n_samples,
+    }
 }
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -416,6 +459,8 @@ impl Report {
                         .six_state_white_from_instrument
                         .as_ref()
                         .map(six_state_figures),
+                    mismatched: e.six_state_mismatched.as_ref().map(mismatched_figures),
+                    mismatched_free: e.six_state_mismatched_free.as_ref().map(mismatched_figures),
                 }),
                 dec: DirectionCurves {
                     forward: curve_report(&sc.dec.forward),

@@ -830,6 +830,584 @@ fn combined(pf: &M6, pb: &M6, rows: &[Vector3<f64>; 2]) -> Option<([f64; 2], [f6
     Some((v_full, v_angles))
 }
 
+// ---------------------------------------------------------------------------------
+// The mismatched view: a Gauss–Markov rate error, seen through the filter's own gains.
+// ---------------------------------------------------------------------------------
+
+type M9 = SMatrix<f64, 9, 9>;
+type M63 = SMatrix<f64, 6, 3>;
+
+/// The longest piece the Gauss–Markov term is integrated over, s (the correlation
+/// times tried are ≥ 20× longer).
+const CHUNK_S: f64 = 0.5;
+
+/// The correlation times profiled, s: log-spaced over the band between a white rate
+/// error (τ → 0) and a random-walk bias (τ → ∞) that the throws (≈ 40 s) can tell.
+pub const TAU_GRID_S: [f64; 6] = [10.0, 20.0, 40.0, 80.0, 160.0, 320.0];
+
+/// The log-space bounds of the Gauss–Markov variance: [1e-6, 1e4] ″²/s².
+const LN_S: (f64, f64) = (
+    -13.815_510_557_964_274 + LN_ARCSEC2,
+    9.210_340_371_976_184 + LN_ARCSEC2,
+);
+
+fn embed(m: &M6) -> M9 {
+    let mut out = M9::zeros();
+    out.fixed_view_mut::<6, 6>(0, 0).copy_from(m);
+    out
+}
+
+/// One piece's 9-state transition (ε, β, g) and the Gauss–Markov process-noise bases
+/// per unit stationary variance, forward or backward (`c = ∫A` over the piece, `h` its
+/// length). The stationary process is time-reversible, so backward is the same law with
+/// `−A`. Within a piece `A` is taken as its mean and `g` as held (`h ≪ τ`).
+fn gm_piece(c: &Matrix3<f64>, h: f64, tau: f64, forward: bool) -> (M9, [M9; 3]) {
+    let sign = if forward { 1.0 } else { -1.0 };
+    let decay = (-h / tau).exp();
+    let f = if h > 0.0 {
+        tau * (1.0 - decay) / h
+    } else {
+        1.0
+    };
+    let mut phi = M9::identity();
+    phi.fixed_view_mut::<3, 3>(0, 3).copy_from(&(c * sign));
+    phi.fixed_view_mut::<3, 3>(0, 6)
+        .copy_from(&(c * (sign * f)));
+    for i in 0..3 {
+        phi[(6 + i, 6 + i)] = decay;
+    }
+    // g' = −g/τ + w_g, E[w_g²] = 2s/τ: per unit s the intensity is 2/τ.
+    let k = 2.0 / tau;
+    let mut q = [M9::zeros(); 3];
+    for (i, m) in q.iter_mut().enumerate() {
+        let ci: Vector3<f64> = c.column(i).into();
+        m.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(ci * ci.transpose() * (k * h / 3.0)));
+        let eg = ci * (sign * k * h / 2.0);
+        m.fixed_view_mut::<3, 1>(0, 6 + i).copy_from(&eg);
+        m.fixed_view_mut::<1, 3>(6 + i, 0)
+            .copy_from(&eg.transpose());
+        m[(6 + i, 6 + i)] = 1.0 - (-2.0 * h / tau).exp();
+    }
+    (phi, q)
+}
+
+/// `Φ·P·Φᵀ + Σ θ_p·Q_p` on the 9-state.
+fn propagate9(p: &M9, phi: &M9, q: &[M9; 9], theta: &[f64; 9]) -> M9 {
+    let mut out = phi * p * phi.transpose();
+    for (qp, t) in q.iter().zip(theta) {
+        out += qp * *t;
+    }
+    out
+}
+
+/// One piece's full 9-state transition and all nine bases (white, drift, Gauss–Markov).
+fn piece9(s: &Sums, tau: f64, forward: bool) -> (M9, [M9; 9]) {
+    let (_, q6) = step(&Sums::zero(), s, forward);
+    let (phi, qg) = gm_piece(&s.c, s.l, tau, forward);
+    let mut q = [M9::zeros(); 9];
+    for k in 0..6 {
+        q[k] = embed(&q6[k]);
+    }
+    q[6..].copy_from_slice(&qg);
+    (phi, q)
+}
+
+/// An interval's transition and bases at correlation time `tau`, composed over its
+/// pieces. The white and drift bases are the exact interval ones (noise put into ε, β
+/// never reaches g), the Gauss–Markov ones are composed piece by piece.
+fn interval9(pieces: &[Sums], interval: &Interval, tau: f64, forward: bool) -> (M9, [M9; 9]) {
+    let mut phi = M9::identity();
+    let mut q = [M9::zeros(); 9];
+    let order: Box<dyn Iterator<Item = &Sums>> = if forward {
+        Box::new(pieces.iter())
+    } else {
+        Box::new(pieces.iter().rev())
+    };
+    for s in order {
+        let (phic, qg) = gm_piece(&s.c, s.l, tau, forward);
+        for (k, g) in qg.iter().enumerate() {
+            q[6 + k] = phic * q[6 + k] * phic.transpose() + g;
+        }
+        phi = phic * phi;
+    }
+    let (_, q6) = if forward {
+        &interval.forward
+    } else {
+        &interval.backward
+    };
+    for k in 0..6 {
+        q[k] = embed(&q6[k]);
+    }
+    (phi, q)
+}
+
+/// The filter's gain `K = P·Hᵀ·S⁻¹` at the prior `p` (6-state).
+fn gain(p: &M6, h3: &Matrix3<f64>, r: &Vector3<f64>) -> Option<M63> {
+    let mut h = M36::zeros();
+    h.fixed_view_mut::<3, 3>(0, 0).copy_from(h3);
+    let s = h * p * h.transpose() + Matrix3::from_diagonal(r);
+    Some(s.cholesky()?.solve(&(h * p)).transpose())
+}
+
+/// What `reconstruct`'s filter does on the solutions at its own noise levels: its gains
+/// (forward, backward) and posteriors, which the mismatched passes apply.
+struct FilterGains {
+    forward: Vec<M63>,
+    backward: Vec<M63>,
+    posteriors: Passes,
+    /// The prior at a pass start (without a bias state, none on the rate errors).
+    prior: M6,
+    has_bias: bool,
+}
+
+fn filter_gains(
+    solutions: &[Solution],
+    intervals: &[Interval],
+    theta: &[f64; 6],
+    prior: M6,
+) -> Option<FilterGains> {
+    let n = solutions.len();
+    let (mut forward, mut backward) = (vec![M63::zeros(); n], vec![M63::zeros(); n]);
+    let (mut post_f, mut post_b) = (vec![prior; n], vec![prior; n]);
+    let prior = || prior;
+    let mut p = prior();
+    for (i, sol) in solutions.iter().enumerate() {
+        p = if i > 0 && !sol.forward_start {
+            let (c, q) = &intervals[i - 1].forward;
+            propagate(&p, c, q, theta)
+        } else {
+            prior()
+        };
+        forward[i] = gain(&p, &sol.h, &sol.r)?;
+        p = update(&p, &sol.h, &sol.r, None).0;
+        post_f[i] = p;
+    }
+    for i in (0..n).rev() {
+        let sol = &solutions[i];
+        p = if i + 1 < n && !sol.backward_start {
+            let (c, q) = &intervals[i].backward;
+            propagate(&p, c, q, theta)
+        } else {
+            prior()
+        };
+        backward[i] = gain(&p, &sol.h, &sol.r)?;
+        p = update(&p, &sol.h, &sol.r, None).0;
+        post_b[i] = p;
+    }
+    Some(FilterGains {
+        forward,
+        backward,
+        posteriors: Passes {
+            forward: post_f,
+            backward: post_b,
+            nll: 0.0,
+        },
+        prior: prior(),
+        has_bias: (3..6).any(|i| prior()[(i, i)] > 0.0),
+    })
+}
+
+fn prior9(p0: &M6, theta: &[f64; 9]) -> M9 {
+    let mut p = embed(p0);
+    for i in 0..3 {
+        p[(6 + i, 6 + i)] = theta[6 + i];
+    }
+    p
+}
+
+/// The mismatched update: the filter's gain `k` applied to the true error covariance
+/// `p` (Joseph form, which holds for any gain), the NLL of `d` under the true
+/// innovation covariance.
+fn update9(
+    p: &M9,
+    h3: &Matrix3<f64>,
+    r: &Vector3<f64>,
+    k: &M63,
+    d: Option<&Vector3<f64>>,
+) -> (M9, f64) {
+    let mut h = SMatrix::<f64, 3, 9>::zeros();
+    h.fixed_view_mut::<3, 3>(0, 0).copy_from(h3);
+    let mut k9 = SMatrix::<f64, 9, 3>::zeros();
+    k9.fixed_view_mut::<6, 3>(0, 0).copy_from(k);
+    let nll = match d {
+        Some(d) => {
+            let s = h * p * h.transpose() + Matrix3::from_diagonal(r);
+            let Some(chol) = s.cholesky() else {
+                return (*p, f64::INFINITY);
+            };
+            let ln_det: f64 = 2.0 * (0..3).map(|i| chol.l()[(i, i)].ln()).sum::<f64>();
+            0.5 * (ln_det + d.dot(&chol.solve(d)))
+        }
+        None => 0.0,
+    };
+    let ikh = M9::identity() - k9 * h;
+    let post = ikh * p * ikh.transpose() + k9 * Matrix3::from_diagonal(r) * k9.transpose();
+    (0.5 * (post + post.transpose()), nll)
+}
+
+/// The flight's intervals at one correlation time.
+struct Tau {
+    tau: f64,
+    forward: Vec<(M9, [M9; 9])>,
+    backward: Vec<(M9, [M9; 9])>,
+}
+
+struct Passes9 {
+    forward: Vec<M9>,
+    backward: Vec<M9>,
+    nll: f64,
+}
+
+fn passes9(solutions: &[Solution], gains: &FilterGains, tau: &Tau, theta: &[f64; 9]) -> Passes9 {
+    let n = solutions.len();
+    let (mut forward, mut backward) = (vec![M9::zeros(); n], vec![M9::zeros(); n]);
+    let mut nll = 0.0;
+    let mut p = prior9(&gains.prior, theta);
+    for (i, sol) in solutions.iter().enumerate() {
+        p = if i > 0 && !sol.forward_start {
+            let (phi, q) = &tau.forward[i - 1];
+            propagate9(&p, phi, q, theta)
+        } else {
+            prior9(&gains.prior, theta)
+        };
+        let (post, term) = update9(&p, &sol.h, &sol.r, &gains.forward[i], sol.forward.as_ref());
+        nll += term;
+        p = post;
+        forward[i] = post;
+    }
+    for i in (0..n).rev() {
+        let sol = &solutions[i];
+        p = if i + 1 < n && !sol.backward_start {
+            let (phi, q) = &tau.backward[i];
+            propagate9(&p, phi, q, theta)
+        } else {
+            prior9(&gains.prior, theta)
+        };
+        let (post, term) = update9(
+            &p,
+            &sol.h,
+            &sol.r,
+            &gains.backward[i],
+            sol.backward.as_ref(),
+        );
+        nll += term;
+        p = post;
+        backward[i] = post;
+    }
+    Passes9 {
+        forward,
+        backward,
+        nll,
+    }
+}
+
+/// The mismatched six-state difference: the residuals' error model with a
+/// Gauss–Markov rate error, seen through the filter's own gains.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct MismatchedDifference {
+    /// The real filter's averaged error under the fitted error model, rad.
+    pub rms: AxisRms,
+    /// The true errors: white per camera axis rad²/s, rate random walk rad²/s³,
+    /// Gauss–Markov rate error stationary variance rad²/s² and correlation time s.
+    pub a_rad2_per_s: [f64; 3],
+    pub q_rad2_per_s3: [f64; 3],
+    pub gm_rad2_per_s2: [f64; 3],
+    pub tau_s: f64,
+    /// Whether the white level was pinned at the instrument's.
+    pub white_pinned: bool,
+    /// NLL of the best fit, and the best NLL per correlation time of [`TAU_GRID_S`].
+    pub nll: f64,
+    pub nll_per_tau: Vec<f64>,
+    pub evaluations: usize,
+    pub n_residuals: usize,
+    pub n_throws: usize,
+    pub n_samples: usize,
+}
+
+/// The pieces of each interval, at most [`CHUNK_S`] long.
+fn pieces_of(model: &Model<'_>) -> Vec<Vec<(Timestamp, Sums)>> {
+    model
+        .solutions
+        .windows(2)
+        .map(|w| {
+            let l = w[1].time.seconds_since(w[0].time);
+            let k = ((l / CHUNK_S).ceil() as usize).max(1);
+            let at = |j: usize| {
+                if j == k {
+                    w[1].time
+                } else {
+                    w[0].time
+                        .offset_by_s(l * j as f64 / k as f64)
+                        .unwrap_or(w[0].time)
+                }
+            };
+            (0..k)
+                .map(|j| (at(j + 1), model.motion.sums(at(j), at(j + 1))))
+                .collect()
+        })
+        .collect()
+}
+
+/// The intervals at correlation time `tau`.
+fn tau_intervals(model: &Model<'_>, pieces: &[Vec<(Timestamp, Sums)>], tau: f64) -> Tau {
+    let mut forward = Vec::with_capacity(pieces.len());
+    let mut backward = Vec::with_capacity(pieces.len());
+    for (p, interval) in pieces.iter().zip(&model.intervals) {
+        let sums: Vec<Sums> = p.iter().map(|(_, s)| *s).collect();
+        forward.push(interval9(&sums, interval, tau, true));
+        backward.push(interval9(&sums, interval, tau, false));
+    }
+    Tau {
+        tau,
+        forward,
+        backward,
+    }
+}
+
+/// Nelder–Mead cycles on `nll` over `D` log parameters from `start` (as [`fit`]).
+fn minimise<const D: usize>(
+    nll: &mut dyn FnMut(&[f64; D]) -> f64,
+    start: [f64; D],
+) -> ([f64; D], f64, usize) {
+    let (mut best, mut best_value, mut evaluations) = (start, nll(&start), 1);
+    for _ in 0..4 {
+        let before = best_value;
+        for step in [1.0, 0.3] {
+            let (x, value, used) = nelder_mead(nll, best, step, 1500);
+            evaluations += used;
+            if value < best_value {
+                (best, best_value) = (x, value);
+            }
+        }
+        if before - best_value < 1e-4 {
+            break;
+        }
+    }
+    (best, best_value, evaluations)
+}
+
+/// The mismatched model fitted and combined. `nominal_a`, `nominal_q` are the filter's
+/// own levels (the instrument record's white noise as rad²/s and bias random walk as
+/// rad²/s³), which give its gains; `pin_white` pins the true white level at
+/// `nominal_a` too (the instrument's white level, measured on the ground).
+#[allow(clippy::too_many_arguments)]
+pub fn six_state_mismatched(
+    residual_times: &[Timestamp],
+    raw: &[ResidualSample],
+    counted: &[ResidualSample],
+    sample_times: &[Timestamp],
+    attitudes: &[Attitude],
+    throws: &[Throw],
+    nominal_a: f64,
+    nominal_q: Option<f64>,
+    pin_white: bool,
+) -> Option<MismatchedDifference> {
+    if throws.is_empty() || !(nominal_a > 0.0 && nominal_q.is_none_or(|q| q >= 0.0)) {
+        return None;
+    }
+    let model = Model::new(residual_times, raw, counted, sample_times, attitudes)?;
+    // Without a bias state (`bias_model = none`, a 3-state filter) the filter's rate
+    // errors are not estimated: no prior on them and no drift, so its gains on them
+    // vanish; the true rate errors then start at zero at a pass start.
+    let mut p0 = prior();
+    if nominal_q.is_none() {
+        for i in 3..6 {
+            p0[(i, i)] = 0.0;
+        }
+    }
+    let nominal_q = nominal_q.unwrap_or(0.0);
+    let nominal = [
+        nominal_a, nominal_a, nominal_a, nominal_q, nominal_q, nominal_q,
+    ];
+    let gains = filter_gains(&model.solutions, &model.intervals, &nominal, p0)?;
+    let pieces = pieces_of(&model);
+    let clamp = |x: &[f64; 9]| {
+        let mut y = *x;
+        for (i, v) in y.iter_mut().enumerate() {
+            let (lo, hi) = match i {
+                0..3 => LN_A,
+                3..6 => LN_Q,
+                _ => LN_S,
+            };
+            *v = v.clamp(lo, hi);
+        }
+        y.map(f64::exp)
+    };
+    let (ln_a, ln_q) = (nominal_a.ln(), nominal_q.max(1e-30).ln().max(LN_Q.0));
+    let mut start = [ln_a, ln_a, ln_a, ln_q, ln_q, ln_q, 0.0, 0.0, 0.0];
+    let (s0, _) = LN_S;
+    let mut best: Option<([f64; 9], f64, usize)> = None;
+    let mut nll_per_tau = Vec::new();
+    let mut evaluations = 0;
+    for &tau_s in &TAU_GRID_S {
+        let tau = tau_intervals(&model, &pieces, tau_s);
+        let mut value = |x: &[f64; 9]| passes9(&model.solutions, &gains, &tau, &clamp(x)).nll;
+        // The Gauss–Markov level from a scan of the isotropic level, then all free.
+        if nll_per_tau.is_empty() {
+            let mut scan_best = (f64::INFINITY, s0);
+            for k in 0..12 {
+                let s = s0 + 2.0 * k as f64;
+                let mut x = start;
+                x[6..].fill(s);
+                let v = value(&x);
+                evaluations += 1;
+                if v < scan_best.0 {
+                    scan_best = (v, s);
+                }
+            }
+            start[6..].fill(scan_best.1);
+        }
+        let (x, v, used) = if pin_white {
+            let mut f =
+                |y: &[f64; 6]| value(&[ln_a, ln_a, ln_a, y[0], y[1], y[2], y[3], y[4], y[5]]);
+            let (y, v, used) = minimise(
+                &mut f,
+                [start[3], start[4], start[5], start[6], start[7], start[8]],
+            );
+            (
+                [ln_a, ln_a, ln_a, y[0], y[1], y[2], y[3], y[4], y[5]],
+                v,
+                used,
+            )
+        } else {
+            minimise(&mut value, start)
+        };
+        evaluations += used;
+        nll_per_tau.push(v);
+        start = x;
+        if best.as_ref().is_none_or(|b| v < b.1) {
+            best = Some((x, v, nll_per_tau.len() - 1));
+        }
+    }
+    let (x, nll, k) = best?;
+    let theta = clamp(&x);
+    let tau = tau_intervals(&model, &pieces, TAU_GRID_S[k]);
+    let p9 = passes9(&model.solutions, &gains, &tau, &theta);
+    let (rms, n_throws, n_samples) =
+        combine_mismatched(&model, &pieces, &gains, &p9, &tau, &theta, &nominal, throws)?;
+    Some(MismatchedDifference {
+        rms,
+        a_rad2_per_s: [theta[0], theta[1], theta[2]],
+        q_rad2_per_s3: [theta[3], theta[4], theta[5]],
+        gm_rad2_per_s2: [theta[6], theta[7], theta[8]],
+        tau_s: tau.tau,
+        white_pinned: pin_white,
+        nll,
+        nll_per_tau,
+        evaluations,
+        n_residuals: model.n_residuals,
+        n_throws,
+        n_samples,
+    })
+}
+
+/// The real filter's averaged error over the samples of `throws`: at each piece
+/// boundary of a throw the filter's forward and backward estimates are averaged with
+/// the weights of its own covariances, `x̂ = W_F·x̂_F + W_B·x̂_B`, `W_F = P_B·(P_F+P_B)⁻¹`
+/// (nominal), and the true error covariance of that average is
+/// `W_F·P̃_F·W_Fᵀ + W_B·P̃_B·W_Bᵀ + W_F·C·W_Bᵀ + (…)ᵀ`, with `P̃` the true error
+/// covariances of the passes and `C = P̃_F,εg·S⁻¹·P̃_B,gε` their cross-covariance: the
+/// passes share the Gauss–Markov rate error at that time (given the full state past
+/// and future are independent, and with their diffuse priors the passes' errors depend
+/// on the state only through g). The trapezoid over the boundaries (≤ 0.5 s apart)
+/// stands for the mean over the throw's samples; throws weigh by their sample count.
+#[allow(clippy::too_many_arguments)]
+fn combine_mismatched(
+    model: &Model<'_>,
+    pieces: &[Vec<(Timestamp, Sums)>],
+    gains: &FilterGains,
+    p9: &Passes9,
+    tau: &Tau,
+    theta: &[f64; 9],
+    nominal: &[f64; 6],
+    throws: &[Throw],
+) -> Option<(AxisRms, usize, usize)> {
+    let times: Vec<Timestamp> = model.solutions.iter().map(|s| s.time).collect();
+    let s_inv = Matrix3::from_diagonal(&Vector3::new(
+        1.0 / theta[6],
+        1.0 / theta[7],
+        1.0 / theta[8],
+    ));
+    let (mut sum, mut n, mut n_throws) = ([0.0; 2], 0usize, 0usize);
+    for throw in throws {
+        let Some(i) = times.partition_point(|&t| t <= throw.start).checked_sub(1) else {
+            continue;
+        };
+        if i + 1 >= times.len() || times[i] != throw.start || times[i + 1] != throw.end {
+            continue;
+        }
+        let m = throw.sample_range(model.motion.times).len();
+        if m == 0 {
+            continue;
+        }
+        let p = &pieces[i];
+        let k = p.len();
+        // Forward and backward to every boundary 0..=k: nominal 6-state, true 9-state.
+        let mut fwd = Vec::with_capacity(k + 1);
+        let (mut pn, mut pa) = (gains.posteriors.forward[i], p9.forward[i]);
+        fwd.push((pn, pa));
+        for (_, s) in p {
+            let (c, q) = step(&Sums::zero(), s, true);
+            pn = propagate(&pn, &c, &q, nominal);
+            let (phi, q9) = piece9(s, tau.tau, true);
+            pa = propagate9(&pa, &phi, &q9, theta);
+            fwd.push((pn, pa));
+        }
+        let mut bwd = vec![(M6::zeros(), M9::zeros()); k + 1];
+        let (mut pn, mut pa) = (gains.posteriors.backward[i + 1], p9.backward[i + 1]);
+        bwd[k] = (pn, pa);
+        for j in (0..k).rev() {
+            let s = &p[j].1;
+            let (c, q) = step(&Sums::zero(), s, false);
+            pn = propagate(&pn, &c, &q, nominal);
+            let (phi, q9) = piece9(s, tau.tau, false);
+            pa = propagate9(&pa, &phi, &q9, theta);
+            bwd[j] = (pn, pa);
+        }
+        let mut throw_sum = [0.0; 2];
+        for j in 0..=k {
+            let time = if j == 0 { throw.start } else { p[j - 1].0 };
+            let attitude = model.motion.attitude_at(time)?;
+            let rows = pointing_rows(attitude);
+            let ((nf, af), (nb, ab)) = (&fwd[j], &bwd[j]);
+            let af6: M6 = af.fixed_view::<6, 6>(0, 0).into();
+            let ab6: M6 = ab.fixed_view::<6, 6>(0, 0).into();
+            let c: M6 = af.fixed_view::<6, 3>(0, 6) * s_inv * ab.fixed_view::<3, 6>(6, 0);
+            let angles: Matrix3<f64> = if gains.has_bias {
+                let inv = (nf + nb).try_inverse()?;
+                let (wf, wb) = (nb * inv, nf * inv);
+                let cross = wf * c * wb.transpose();
+                let total = wf * af6 * wf.transpose()
+                    + wb * ab6 * wb.transpose()
+                    + cross
+                    + cross.transpose();
+                total.fixed_view::<3, 3>(0, 0).into()
+            } else {
+                // A 3-state filter averages the angles alone.
+                let angle = |m: &M6| -> Matrix3<f64> { m.fixed_view::<3, 3>(0, 0).into() };
+                let inv = (angle(nf) + angle(nb)).try_inverse()?;
+                let (wf, wb) = (angle(nb) * inv, angle(nf) * inv);
+                let cross = wf * angle(&c) * wb.transpose();
+                wf * angle(&af6) * wf.transpose()
+                    + wb * angle(&ab6) * wb.transpose()
+                    + cross
+                    + cross.transpose()
+            };
+            let weight = if j == 0 || j == k { 0.5 } else { 1.0 };
+            for (axis, h) in rows.iter().enumerate() {
+                throw_sum[axis] += weight * h.dot(&(angles * h)).max(0.0);
+            }
+        }
+        for axis in 0..2 {
+            sum[axis] += throw_sum[axis] * m as f64 / k as f64;
+        }
+        n += m;
+        n_throws += 1;
+    }
+    Some((AxisRms::from_sums(sum[0], sum[1], n)?, n_throws, n))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
