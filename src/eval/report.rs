@@ -572,6 +572,7 @@ impl Report {
             let pinned = m.white_from_instrument.as_ref().map_or(String::new(), |w| {
                 format!("; white from the instrument {:.2}″", w.rms_arcsec)
             });
+            let (mismatched, free) = (m.mismatched.clone(), m.mismatched_free.clone());
             let m = &m.figures;
             rows.push([
                 "star-camera, six-state model".into(),
@@ -584,6 +585,19 @@ impl Report {
                 ),
                 "(the residuals, combined as reconstruct averages)".into(),
             ]);
+            if let Some(g) = &mismatched {
+                let free = free.as_ref().map_or(String::new(), |f| {
+                    format!("; white free {:.2}″, τ {} s", f.rms_arcsec, f.tau_s)
+                });
+                rows.push([
+                    "star-camera, through the filter's gains".into(),
+                    format!(
+                        "{:.2}″ (Dec {:.2}″, xDec {:.2}″) [Gauss–Markov rate error τ {} s{free}]",
+                        g.rms_arcsec, g.dec_rms_arcsec, g.cross_dec_rms_arcsec, g.tau_s
+                    ),
+                    "(six-state + Gauss–Markov, white from the instrument)".into(),
+                ]);
+            }
         }
         rows.push([
             "UKF estimate (eq. 3)".into(),

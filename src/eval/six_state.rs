@@ -1203,24 +1203,12 @@ pub fn six_state_mismatched(
     nominal_q: Option<f64>,
     pin_white: bool,
 ) -> Option<MismatchedDifference> {
-    if throws.is_empty() || !(nominal_a > 0.0 && nominal_q.is_none_or(|q| q >= 0.0)) {
+    if throws.is_empty() {
         return None;
     }
     let model = Model::new(residual_times, raw, counted, sample_times, attitudes)?;
-    // Without a bias state (`bias_model = none`, a 3-state filter) the filter's rate
-    // errors are not estimated: no prior on them and no drift, so its gains on them
-    // vanish; the true rate errors then start at zero at a pass start.
-    let mut p0 = prior();
-    if nominal_q.is_none() {
-        for i in 3..6 {
-            p0[(i, i)] = 0.0;
-        }
-    }
-    let nominal_q = nominal_q.unwrap_or(0.0);
-    let nominal = [
-        nominal_a, nominal_a, nominal_a, nominal_q, nominal_q, nominal_q,
-    ];
-    let gains = filter_gains(&model.solutions, &model.intervals, &nominal, p0)?;
+    let (gains, nominal) = filter_of(&model, nominal_a, nominal_q)?;
+    let nominal_q = nominal[3];
     let pieces = pieces_of(&model);
     let clamp = |x: &[f64; 9]| {
         let mut y = *x;
@@ -1296,6 +1284,80 @@ pub fn six_state_mismatched(
         nll,
         nll_per_tau,
         evaluations,
+        n_residuals: model.n_residuals,
+        n_throws,
+        n_samples,
+    })
+}
+
+/// The filter's gains and its noise levels (`[a; 3]`, `[q; 3]`) on `model`.
+fn filter_of(
+    model: &Model<'_>,
+    nominal_a: f64,
+    nominal_q: Option<f64>,
+) -> Option<(FilterGains, [f64; 6])> {
+    if !(nominal_a > 0.0 && nominal_q.is_none_or(|q| q >= 0.0)) {
+        return None;
+    }
+    // Without a bias state (`bias_model = none`, a 3-state filter) the filter's rate
+    // errors are not estimated: no prior on them and no drift, so its gains on them
+    // vanish; the true rate errors then start at zero at a pass start.
+    let mut p0 = prior();
+    if nominal_q.is_none() {
+        for i in 3..6 {
+            p0[(i, i)] = 0.0;
+        }
+    }
+    let nominal_q = nominal_q.unwrap_or(0.0);
+    let nominal = [
+        nominal_a, nominal_a, nominal_a, nominal_q, nominal_q, nominal_q,
+    ];
+    Some((
+        filter_gains(&model.solutions, &model.intervals, &nominal, p0)?,
+        nominal,
+    ))
+}
+
+/// The mismatched model at given true noise levels (`theta`: white rad²/s, random walk
+/// rad²/s³, Gauss–Markov variance rad²/s² per camera axis; `tau_s` its correlation
+/// time) through the filter's gains at `nominal_a`, `nominal_q` (as
+/// [`six_state_mismatched`]). At the filter's own levels and no Gauss–Markov term it is
+/// the filter's own claim (tests/integration/evaluate.rs).
+#[allow(clippy::too_many_arguments)]
+pub fn six_state_mismatched_with_noise(
+    residual_times: &[Timestamp],
+    residuals: &[ResidualSample],
+    sample_times: &[Timestamp],
+    attitudes: &[Attitude],
+    throws: &[Throw],
+    nominal_a: f64,
+    nominal_q: Option<f64>,
+    theta: [f64; 9],
+    tau_s: f64,
+) -> Option<MismatchedDifference> {
+    let model = Model::new(
+        residual_times,
+        residuals,
+        residuals,
+        sample_times,
+        attitudes,
+    )?;
+    let (gains, nominal) = filter_of(&model, nominal_a, nominal_q)?;
+    let pieces = pieces_of(&model);
+    let tau = tau_intervals(&model, &pieces, tau_s);
+    let p9 = passes9(&model.solutions, &gains, &tau, &theta);
+    let (rms, n_throws, n_samples) =
+        combine_mismatched(&model, &pieces, &gains, &p9, &tau, &theta, &nominal, throws)?;
+    Some(MismatchedDifference {
+        rms,
+        a_rad2_per_s: [theta[0], theta[1], theta[2]],
+        q_rad2_per_s3: [theta[3], theta[4], theta[5]],
+        gm_rad2_per_s2: [theta[6], theta[7], theta[8]],
+        tau_s,
+        white_pinned: false,
+        nll: p9.nll,
+        nll_per_tau: vec![p9.nll],
+        evaluations: 0,
         n_residuals: model.n_residuals,
         n_throws,
         n_samples,
@@ -1432,6 +1494,55 @@ mod tests {
             assert_relative_eq!(about_boresight[0], 0.0, epsilon = 1e-7);
             assert_relative_eq!(about_boresight[1], 0.0, epsilon = 1e-7);
             assert_relative_eq!(about_boresight[2].abs(), 1.0, epsilon = 1e-6);
+        }
+    }
+
+    #[test]
+    fn a_gauss_markov_rate_error_composes_to_the_closed_form() {
+        // At a fixed attitude (A = I) a stationary rate error of variance 1 and
+        // correlation time τ puts 2τ²(T/τ − 1 + e^(−T/τ)) into the angle over T: the
+        // rate error at the start moves it by τ(1 − e^(−T/τ)), the noise the rest; the
+        // rate error itself gets 1 − e^(−2T/τ) from the noise.
+        let (tau, t) = (30.0, 40.0);
+        let one = Matrix3::identity();
+        let pieces: Vec<Sums> = (0..80)
+            .map(|_| {
+                let mut s = Sums::zero();
+                s.add(&one, t / 80.0);
+                s
+            })
+            .collect();
+        let mut total = Sums::zero();
+        total.add(&one, t);
+        let interval = Interval {
+            sums: total,
+            forward: step(&Sums::zero(), &total, true),
+            backward: step(&Sums::zero(), &total, false),
+        };
+        let decay = (-t / tau).exp();
+        for forward in [true, false] {
+            let (phi, q) = interval9(&pieces, &interval, tau, forward);
+            for i in 0..3 {
+                let g = &q[6 + i];
+                // From the noise alone, and with the start's rate error: the stationary.
+                let stationary = 2.0 * tau * tau * (t / tau - 1.0 + decay);
+                let from_start = (tau * (1.0 - decay)).powi(2);
+                assert_relative_eq!(g[(i, i)], stationary - from_start, max_relative = 2e-3);
+                assert_relative_eq!(
+                    g[(i, i)] + phi[(i, 6 + i)].powi(2),
+                    stationary,
+                    max_relative = 1e-3
+                );
+                assert_relative_eq!(g[(6 + i, 6 + i)], 1.0 - decay * decay, max_relative = 1e-9);
+                assert_relative_eq!(
+                    phi[(i, 6 + i)],
+                    if forward { 1.0 } else { -1.0 } * tau * (1.0 - decay),
+                    max_relative = 1e-9
+                );
+                assert_relative_eq!(phi[(6 + i, 6 + i)], decay, max_relative = 1e-9);
+                // Nothing leaks to the other axes.
+                assert_eq!(g[((i + 1) % 3, (i + 1) % 3)], 0.0);
+            }
         }
     }
 

@@ -1030,7 +1030,7 @@ fn six_hours_full_noise_through_the_filter_star_camera_is_a_conservative_bound()
 /// say is not what the filter assumed on full noise).
 #[test]
 fn the_six_state_model_at_the_filters_own_noise_is_the_ukf_estimate() {
-    use gyrostar::eval::six_state::six_state_with_noise;
+    use gyrostar::eval::six_state::{six_state_mismatched_with_noise, six_state_with_noise};
     use gyrostar::io::instrument::Instrument;
     use gyrostar::io::topics::GyroBoxId;
     let dir = temp_dir();
@@ -1075,18 +1075,41 @@ fn the_six_state_model_at_the_filters_own_noise_is_the_ukf_estimate() {
         [q; 3],
     )
     .expect("six-state");
+    // The mismatched model with the true errors the filter's own and no Gauss–Markov
+    // term (10⁻¹²″²/s², τ 40 s): the filter's gains are then optimal and its
+    // combination the model's, so it too must give the UKF estimate back.
+    let mismatched = six_state_mismatched_with_noise(
+        &loaded.residual_times,
+        &loaded.residuals,
+        times,
+        &loaded.reconstruction,
+        &evaluation.throws,
+        a,
+        Some(q),
+        [a, a, a, q, q, q, 2.35e-23, 2.35e-23, 2.35e-23],
+        40.0,
+    )
+    .expect("mismatched");
     let ukf = evaluation.ukf.as_ref().expect("UKF estimate");
     assert!(ukf.n_throws > 40, "{} throws", ukf.n_throws);
-    for (name, got, want) in [
-        ("pooled", model.rms.pooled_rad, ukf.rms.pooled_rad),
-        ("Dec", model.rms.dec_rad, ukf.rms.dec_rad),
-        ("cross-Dec", model.rms.cross_dec_rad, ukf.rms.cross_dec_rad),
-    ] {
-        assert!(
-            relative(got, want) < 0.01,
-            "{name}: model at the filter's noise {:.3}″ vs UKF estimate {:.3}″",
-            rad_to_arcsec(got),
-            rad_to_arcsec(want)
-        );
+    assert_eq!(mismatched.n_throws, ukf.n_throws);
+    for (which, rms) in [("six-state", &model.rms), ("mismatched", &mismatched.rms)] {
+        for (name, got, want) in [
+            ("pooled", rms.pooled_rad, ukf.rms.pooled_rad),
+            ("Dec", rms.dec_rad, ukf.rms.dec_rad),
+            ("cross-Dec", rms.cross_dec_rad, ukf.rms.cross_dec_rad),
+        ] {
+            println!(
+                "{which} {name}: {:.3}″ vs UKF {:.3}″",
+                rad_to_arcsec(got),
+                rad_to_arcsec(want)
+            );
+            assert!(
+                relative(got, want) < 0.01,
+                "{which} {name}: model at the filter's noise {:.3}″ vs UKF estimate {:.3}″",
+                rad_to_arcsec(got),
+                rad_to_arcsec(want)
+            );
+        }
     }
 }
