@@ -42,39 +42,81 @@
 //! With an isotropic white noise, no drift and a boresight that does not move, the
 //! pointing part decouples and this is appendix A (tested).
 //!
-//! What it cannot represent: errors that are neither white nor a random-walk bias —
-//! the full-noise preset's power-law (1/f-like) gyro noise and magnetic pickup, and
-//! residual gain and misalignment errors after calibration, which grow with the rate,
-//! not with time. The fit absorbs them into `a` and `q` as best it can.
+//! What the six-state model cannot represent: errors that are neither white nor a
+//! random-walk bias — the full-noise preset's power-law (1/f-like, conventions.md §2
+//! eq. 2) gyro noise and magnetic pickup, and residual gain and misalignment errors
+//! after calibration, which grow with the rate, not with time. The fit absorbs them
+//! into `a` and `q` as best it can: on full noise it leans white (fitted white levels
+//! 20–27 ″²/s against the instrument's 16), which overstates the error mid-throw.
+//!
+//! **The mismatched view** ([`six_state_mismatched`], `six_state.mismatched` in the
+//! report). Two things the six-state fit gets wrong on full noise, each fixed here:
+//!
+//! 1. *The error model.* A first-order Gauss–Markov rate error `g` per camera axis
+//!    (`g' = −g/τ + w_g`, stationary variance `s_i`) joins the state: the band between
+//!    a white rate error (τ → 0) and a random-walk bias (τ → ∞) where power-law noise
+//!    with its knee at ≈ 5 mHz puts most of its power on 40 s throws. τ is profiled over
+//!    [`TAU_GRID_S`] (10–320 s), the levels fitted at each (Nelder–Mead in log space).
+//!    The white level is pinned at the instrument record's (measured on the ground,
+//!    fig. 3: the residuals near the turnarounds hardly tell it from the rest); the
+//!    same with it free is `mismatched_free`.
+//! 2. *The filter.* The residuals are the prediction errors of `reconstruct`'s filter,
+//!    whose gains come from its own white + random-walk model (the instrument record's
+//!    `white_noise_rad_s` and `bias_random_walk_rad_s_per_sqrt_s`), not from the fitted
+//!    one; and its error is that of those gains, not of the optimal filter for the
+//!    fitted model (which would understate it: the real filter is not optimal for 1/f
+//!    noise). So the model filter here MIRRORS the real filter: its gains and its
+//!    averaging weights are computed at the filter's own levels, and the true error
+//!    covariance (9-state: ε, β, g) is propagated through those gains (Joseph form)
+//!    under the fitted error model; the likelihood of a residual uses the true
+//!    innovation covariance. The forward and backward errors are correlated through the
+//!    rate error they share at each time, `C = P̃_F,εg·S⁻¹·P̃_B,gε` (given the whole state,
+//!    past and future are independent; with diffuse pass priors each pass's error
+//!    depends on the state only through g), and the average `W_F·x̂_F + W_B·x̂_B` with
+//!    the filter's own `W` counts it. Without a bias state in the filter
+//!    (`bias_model = none`) the filter's rate errors are not estimated and only the
+//!    angles are averaged; the fitted random walk's share in the cross-covariance is
+//!    then left out (it is ≈ 0 on the white-noise preset).
+//!
+//! At the filter's own levels and no Gauss–Markov term the mismatched model is the
+//! six-state model and gives the UKF estimate back (tested on a real reconstruction).
+//! Within a throw it is evaluated at piece boundaries ≤ 0.5 s apart (trapezoid), not at
+//! every sample; the Gauss–Markov term is integrated per piece with `A` its mean and `g`
+//! held (`h/τ ≤ 0.05`; tested against the closed form at a fixed attitude).
 //!
 //! **Measured** (6 h LD flights, `--throw-tolerance 5`, `gyrostar simulate --preset P
 //! --duration 6h --seed S`, `reconstruct` (`--calibrate` for full noise), `evaluate
-//! --truth`; pooled RMS):
+//! --truth`; pooled RMS; relative to the parent difference):
 //!
-//! | flight | throws | parent | eq. 4 | two-state | six-state | angles only | white pinned | UKF |
-//! |---|---|---|---|---|---|---|---|---|
-//! | white noise, seed 4 | 247 | 10.40″ | 11.40″ | 11.29″ | 10.67″ (+2.6 %) | 10.77″ | 10.65″ (+2.4 %) | 10.65″ |
-//! | white noise, seed 5 | 206 | 10.54″ | 11.60″ | 11.57″ | 10.79″ (+2.4 %) | 10.86″ | 10.69″ (+1.3 %) | 10.68″ |
-//! | full noise, seed 4 | 247 | 11.48″ | 16.55″ | 15.61″ | 12.60″ (+9.7 %) | 14.26″ | 11.14″ (−3.0 %) | 11.32″ |
-//! | full noise, seed 5 | 206 | 12.14″ | 17.80″ | 16.67″ | 13.40″ (+10.4 %) | 14.74″ | 11.16″ (−8.1 %) | 11.40″ |
+//! | flight | throws | parent | eq. 4 | two-state | six-state | white pinned | mismatched | mismatched, white free | UKF |
+//! |---|---|---|---|---|---|---|---|---|---|
+//! | white noise, seed 4 | 247 | 10.40″ | 11.40″ | 11.29″ | 10.67″ (+2.6 %) | 10.65″ (+2.4 %) | 10.65″ (+2.3 %) | 10.83″ (+4.2 %) | 10.65″ |
+//! | white noise, seed 5 | 206 | 10.54″ | 11.60″ | 11.57″ | 10.79″ (+2.4 %) | 10.69″ (+1.3 %) | 10.80″ (+2.5 %) | 11.00″ (+4.3 %) | 10.68″ |
+//! | full noise, seed 4 | 247 | 11.48″ | 16.55″ | 15.61″ | 12.60″ (+9.7 %) | 11.14″ (−3.0 %) | 11.49″ (+0.1 %) | 11.90″ (+3.6 %) | 11.32″ |
+//! | full noise, seed 5 | 206 | 12.14″ | 17.80″ | 16.67″ | 13.40″ (+10.4 %) | 11.16″ (−8.1 %) | 12.17″ (+0.3 %) | 11.80″ (−2.8 %) | 11.40″ |
+//! | full noise, seed 6 | 243 | 11.76″ | 16.68″ | 15.83″ | 13.14″ (+11.8 %) | 11.20″ (−4.8 %) | 11.93″ (+1.5 %) | 11.52″ (−2.0 %) | 11.34″ |
 //!
 //! (full noise calibrated; "white pinned": [`six_state_with_white`] at the instrument
-//! record's white level; UKF: the filter's own claim, eq. 3.) Run at the filter's own
-//! noise levels instead of fitted ones ([`six_state_with_noise`]) the model gives the
-//! UKF estimate back to 0.1 % (10.65″, 11.33″, 11.40″ on seeds 4 white, 4 and 5 full):
-//! the motion, the roll coupling and the combination are the filter's; what differs is
-//! only what the residuals say the noise is.
+//! record's white level; "mismatched": [`six_state_mismatched`]; UKF: the filter's own
+//! claim, eq. 3.) The fitted correlation times: 40, 10 and 20 s (seeds 4, 5, 6) on full
+//! noise, where the profile is shallow (ΔNLL ≤ 1.3, 3.1, 2.6 across the grid). With the
+//! white level free the fit is degenerate on full noise — a Gauss–Markov term of τ
+//! 10 s trades with white noise (seed 6: white to its floor on two axes) — hence the
+//! white level pinned for the headline figure; on white
+//! noise the Gauss–Markov levels go to their floor or near it (0.13 ″²/s² on one axis
+//! of seed 5). Run at the filter's own noise levels instead of fitted ones
+//! ([`six_state_with_noise`]) the six-state model gives the UKF estimate back to 0.1 %
+//! (10.65″, 11.33″, 11.40″ on seeds 4 white, 4 and 5 full).
 //!
-//! On white noise the fitted white levels of the two pointing axes are 14.6–18.4 ″²/s
-//! against the configured 16.0 (σθ0 = 0.4″ at 100.16 Hz). On full noise they come out
-//! 20–27 ″²/s: the power-law noise between solutions is neither white nor a random-walk
-//! bias, and the likelihood, which sees the residuals only near the turnarounds (≈ 35–45
-//! s), splits it toward the white term, which overstates the error mid-throw. Pinning
-//! the white level at the instrument's 16 ″²/s (the likelihood prefers the free fit by
-//! only 1.7 and 3.5) goes below the parent difference instead (−3.0 %, −8.1 %), with
-//! the UKF estimate, since on seed 5 the filter itself is 6 % optimistic: the truth lies
-//! between, and the report gives both (`six_state` and
-//! `six_state.white_from_instrument`).
+//! On white noise the six-state fit's white levels of the two pointing axes are
+//! 14.6–18.4 ″²/s against the configured 16.0 (σθ0 = 0.4″ at 100.16 Hz). On full noise
+//! its white levels come out 20–27 ″²/s, and pinning the white level alone
+//! (`white_from_instrument`) goes below the parent difference (−3.0 %, −8.1 %), with
+//! the UKF estimate, since the filter is optimistic there (6 % on seed 5): an optimal
+//! filter for a white + drift model sees too little error. The mismatched model holds
+//! both ends: its fitted errors are the filter's where the residuals say nothing more
+//! (white noise: +2.3 %, the UKF estimate itself), and it sees the filter's own excess
+//! error on full noise.
 
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
