@@ -298,7 +298,7 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
         ),
         _ => None,
     };
-    let mismatched = |pin_white: bool| match (inputs.attitudes, inputs.theory) {
+    let mismatched = match (inputs.attitudes, inputs.theory) {
         (Some(attitudes), Some(t)) => six_state_mismatched(
             inputs.residual_times,
             inputs.residuals,
@@ -308,12 +308,13 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
             &throws,
             t.gyro_white_noise_rad_s.powi(2) * t.sample_period_s,
             t.gyro_bias_random_walk_rad_s_per_sqrt_s.map(|q| q.powi(2)),
-            pin_white,
         ),
         _ => None,
     };
-    let six_state_mismatched = mismatched(true);
-    let six_state_mismatched_free = mismatched(false);
+    let (six_state_mismatched, six_state_mismatched_free) = match mismatched {
+        Some((pinned, free)) => (Some(pinned), Some(free)),
+        None => (None, None),
+    };
     let theory = inputs
         .theory
         .and_then(|t| theory_for(t, &samples_per_throw, &selection, star_camera.as_ref()));

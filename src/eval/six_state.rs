@@ -90,19 +90,22 @@
 //!
 //! | flight | throws | parent | eq. 4 | two-state | six-state | white pinned | mismatched | mismatched, white free | UKF |
 //! |---|---|---|---|---|---|---|---|---|---|
-//! | white noise, seed 4 | 247 | 10.40″ | 11.40″ | 11.29″ | 10.67″ (+2.6 %) | 10.65″ (+2.4 %) | 10.65″ (+2.3 %) | 10.83″ (+4.2 %) | 10.65″ |
-//! | white noise, seed 5 | 206 | 10.54″ | 11.60″ | 11.57″ | 10.79″ (+2.4 %) | 10.69″ (+1.3 %) | 10.80″ (+2.5 %) | 11.00″ (+4.3 %) | 10.68″ |
-//! | full noise, seed 4 | 247 | 11.48″ | 16.55″ | 15.61″ | 12.60″ (+9.7 %) | 11.14″ (−3.0 %) | 11.49″ (+0.1 %) | 11.90″ (+3.6 %) | 11.32″ |
+//! | white noise, seed 4 | 247 | 10.40″ | 11.40″ | 11.29″ | 10.67″ (+2.6 %) | 10.65″ (+2.4 %) | 10.65″ (+2.3 %) | 10.93″ (+5.1 %) | 10.65″ |
+//! | white noise, seed 5 | 206 | 10.54″ | 11.60″ | 11.57″ | 10.79″ (+2.4 %) | 10.69″ (+1.3 %) | 10.81″ (+2.5 %) | 11.00″ (+4.3 %) | 10.68″ |
+//! | full noise, seed 4 | 247 | 11.48″ | 16.55″ | 15.61″ | 12.60″ (+9.7 %) | 11.14″ (−3.0 %) | 11.49″ (+0.1 %) | 11.59″ (+0.9 %) | 11.32″ |
 //! | full noise, seed 5 | 206 | 12.14″ | 17.80″ | 16.67″ | 13.40″ (+10.4 %) | 11.16″ (−8.1 %) | 12.17″ (+0.3 %) | 11.80″ (−2.8 %) | 11.40″ |
-//! | full noise, seed 6 | 243 | 11.76″ | 16.68″ | 15.83″ | 13.14″ (+11.8 %) | 11.20″ (−4.8 %) | 11.93″ (+1.5 %) | 11.52″ (−2.0 %) | 11.34″ |
+//! | full noise, seed 6 | 243 | 11.76″ | 16.68″ | 15.83″ | 13.14″ (+11.8 %) | 11.20″ (−4.8 %) | 11.93″ (+1.5 %) | 10.86″ (−7.6 %) | 11.34″ |
 //!
 //! (full noise calibrated; "white pinned": [`six_state_with_white`] at the instrument
 //! record's white level; "mismatched": [`six_state_mismatched`]; UKF: the filter's own
 //! claim, eq. 3.) The fitted correlation times: 40, 10 and 20 s (seeds 4, 5, 6) on full
 //! noise, where the profile is shallow (ΔNLL ≤ 1.3, 3.1, 2.6 across the grid). With the
-//! white level free the fit is degenerate on full noise — a Gauss–Markov term of τ
-//! 10 s trades with white noise (seed 6: white to its floor on two axes) — hence the
-//! white level pinned for the headline figure; on white
+//! white level free the fit is degenerate — a short-τ Gauss–Markov term trades with
+//! white noise, and the white level of one axis goes to its floor on four of the five
+//! flights (often the boresight axis, which only the roll residuals see) — and its
+//! figure moves by several per cent for a change in NLL of 0.1–0.9 between optimiser
+//! starts (full noise seed 5: −2.8 % or +8.5 %): hence the white level pinned for the
+//! figure to read; on white
 //! noise the Gauss–Markov levels go to their floor or near it (0.13 ″²/s² on one axis
 //! of seed 5). Run at the filter's own noise levels instead of fitted ones
 //! ([`six_state_with_noise`]) the six-state model gives the UKF estimate back to 0.1 %
@@ -422,13 +425,14 @@ fn clamp_params(x: &[f64; 6]) -> [f64; 6] {
 }
 
 /// Nelder–Mead on `f` from `start` with initial steps `step` (standard coefficients),
-/// until the simplex's values agree to `1e-7` or `max_evaluations`. Returns the best
+/// until the simplex's values agree to `tolerance` or `max_evaluations`. Returns the best
 /// point, its value and the evaluations used.
 fn nelder_mead<const D: usize>(
     f: &mut dyn FnMut(&[f64; D]) -> f64,
     start: [f64; D],
     step: f64,
     max_evaluations: usize,
+    tolerance: f64,
 ) -> ([f64; D], f64, usize) {
     let mut evaluations = 0;
     let mut eval = |x: &[f64; D], evaluations: &mut usize| {
@@ -446,7 +450,7 @@ fn nelder_mead<const D: usize>(
     while evaluations < max_evaluations {
         simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
         let (best, worst) = (simplex[0].1, simplex[D].1);
-        if (worst - best).abs() < 1e-7 {
+        if (worst - best).abs() < tolerance {
             break;
         }
         let mut centroid = [0.0; D];
@@ -548,7 +552,7 @@ fn fit(solutions: &[Solution], intervals: &[Interval]) -> ([f64; 6], f64, usize)
     for _ in 0..8 {
         let before = best_value;
         for step in [1.0, 0.3, 0.1] {
-            let (x, value, used) = nelder_mead(&mut nll, best, step, 3000);
+            let (x, value, used) = nelder_mead(&mut nll, best, step, 3000, 1e-7);
             evaluations += used;
             if value < best_value {
                 (best, best_value) = (clamp_params(&x), value);
@@ -593,7 +597,7 @@ fn fit_drift(solutions: &[Solution], intervals: &[Interval], a: f64) -> ([f64; 6
     for _ in 0..8 {
         let before = best_value;
         for step in [1.0, 0.3, 0.1] {
-            let (x, value, used) = nelder_mead(&mut nll, best, step, 2000);
+            let (x, value, used) = nelder_mead(&mut nll, best, step, 2000, 1e-7);
             evaluations += used;
             if value < best_value {
                 (best, best_value) = (x, value);
@@ -1207,6 +1211,10 @@ fn tau_intervals(model: &Model<'_>, pieces: &[Vec<(Timestamp, Sums)>], tau: f64)
     }
 }
 
+/// Where the mismatched fit stops: NLL differences well below what moves the estimate
+/// (a change of 1e-3 in NLL moves it by far less than 0.01″).
+const TOLERANCE: f64 = 1e-6;
+
 /// Nelder–Mead cycles on `nll` over `D` log parameters from `start` (as [`fit`]).
 fn minimise<const D: usize>(
     nll: &mut dyn FnMut(&[f64; D]) -> f64,
@@ -1216,13 +1224,13 @@ fn minimise<const D: usize>(
     for _ in 0..4 {
         let before = best_value;
         for step in [1.0, 0.3] {
-            let (x, value, used) = nelder_mead(nll, best, step, 1500);
+            let (x, value, used) = nelder_mead(nll, best, step, 1500, TOLERANCE);
             evaluations += used;
             if value < best_value {
                 (best, best_value) = (x, value);
             }
         }
-        if before - best_value < 1e-4 {
+        if before - best_value < TOLERANCE {
             break;
         }
     }
@@ -1231,8 +1239,9 @@ fn minimise<const D: usize>(
 
 /// The mismatched model fitted and combined. `nominal_a`, `nominal_q` are the filter's
 /// own levels (the instrument record's white noise as rad²/s and bias random walk as
-/// rad²/s³), which give its gains; `pin_white` pins the true white level at
-/// `nominal_a` too (the instrument's white level, measured on the ground).
+/// rad²/s³), which give its gains. Returns the fit with the true white level pinned at
+/// `nominal_a` (the instrument's white level, measured on the ground) and the fit with
+/// it free.
 #[allow(clippy::too_many_arguments)]
 pub fn six_state_mismatched(
     residual_times: &[Timestamp],
@@ -1243,14 +1252,12 @@ pub fn six_state_mismatched(
     throws: &[Throw],
     nominal_a: f64,
     nominal_q: Option<f64>,
-    pin_white: bool,
-) -> Option<MismatchedDifference> {
+) -> Option<(MismatchedDifference, MismatchedDifference)> {
     if throws.is_empty() {
         return None;
     }
     let model = Model::new(residual_times, raw, counted, sample_times, attitudes)?;
     let (gains, nominal) = filter_of(&model, nominal_a, nominal_q)?;
-    let nominal_q = nominal[3];
     let pieces = pieces_of(&model);
     let clamp = |x: &[f64; 9]| {
         let mut y = *x;
@@ -1264,72 +1271,100 @@ pub fn six_state_mismatched(
         }
         y.map(f64::exp)
     };
-    let (ln_a, ln_q) = (nominal_a.ln(), nominal_q.max(1e-30).ln().max(LN_Q.0));
-    let mut start = [ln_a, ln_a, ln_a, ln_q, ln_q, ln_q, 0.0, 0.0, 0.0];
-    let (s0, _) = LN_S;
-    let mut best: Option<([f64; 9], f64, usize)> = None;
-    let mut nll_per_tau = Vec::new();
+    let ln_a = nominal_a.ln();
+    let pinned = |y: &[f64; 6]| [ln_a, ln_a, ln_a, y[0], y[1], y[2], y[3], y[4], y[5]];
+    // Per correlation time: the white level pinned, from the best isotropic (q, s) on a
+    // grid or the previous τ's best, whichever is better; then the white level freed
+    // from there (so the free fit is never worse than the pinned one).
+    const N: usize = 13;
+    let at = |r: (f64, f64), k: usize| r.0 + (r.1 - r.0) * k as f64 / (N - 1) as f64;
+    let mut fits: [Vec<([f64; 9], f64)>; 2] = [Vec::new(), Vec::new()];
     let mut evaluations = 0;
+    let mut taus = Vec::with_capacity(TAU_GRID_S.len());
     for &tau_s in &TAU_GRID_S {
         let tau = tau_intervals(&model, &pieces, tau_s);
         let mut value = |x: &[f64; 9]| passes9(&model.solutions, &gains, &tau, &clamp(x)).nll;
-        // The Gauss–Markov level from a scan of the isotropic level, then all free.
-        if nll_per_tau.is_empty() {
-            let mut scan_best = (f64::INFINITY, s0);
-            for k in 0..12 {
-                let s = s0 + 2.0 * k as f64;
-                let mut x = start;
-                x[6..].fill(s);
-                let v = value(&x);
+        let mut start = ([0.0; 6], f64::INFINITY);
+        for i in 0..N {
+            for j in 0..N {
+                let (u, v) = (at(LN_Q, i), at(LN_S, j));
+                let y = [u, u, u, v, v, v];
+                let f = value(&pinned(&y));
                 evaluations += 1;
-                if v < scan_best.0 {
-                    scan_best = (v, s);
+                if f < start.1 {
+                    start = (y, f);
                 }
             }
-            start[6..].fill(scan_best.1);
         }
-        let (x, v, used) = if pin_white {
-            let mut f =
-                |y: &[f64; 6]| value(&[ln_a, ln_a, ln_a, y[0], y[1], y[2], y[3], y[4], y[5]]);
-            let (y, v, used) = minimise(
-                &mut f,
-                [start[3], start[4], start[5], start[6], start[7], start[8]],
-            );
-            (
-                [ln_a, ln_a, ln_a, y[0], y[1], y[2], y[3], y[4], y[5]],
-                v,
-                used,
-            )
-        } else {
-            minimise(&mut value, start)
-        };
+        // Three starts, the best kept (the likelihood has ridges where a drift and a
+        // long-τ term, or two axes, trade): the grid's best, the previous τ's best, and
+        // the filter's own drift with the best isotropic Gauss–Markov level.
+        let mut starts = vec![start.0];
+        if let Some((x, _)) = fits[0].last() {
+            starts.push([x[3], x[4], x[5], x[6], x[7], x[8]]);
+        }
+        let ln_q = nominal[3].max(1e-30).ln().clamp(LN_Q.0, LN_Q.1);
+        let mut own = ([0.0; 6], f64::INFINITY);
+        for j in 0..N {
+            let v = at(LN_S, j);
+            let y = [ln_q, ln_q, ln_q, v, v, v];
+            let f = value(&pinned(&y));
+            evaluations += 1;
+            if f < own.1 {
+                own = (y, f);
+            }
+        }
+        starts.push(own.0);
+        let mut f = |y: &[f64; 6]| value(&pinned(y));
+        let mut best = ([0.0; 6], f64::INFINITY);
+        for start in starts {
+            let (y, v, used) = minimise(&mut f, start);
+            evaluations += used;
+            if v < best.1 {
+                best = (y, v);
+            }
+        }
+        let (x, v) = (pinned(&best.0), best.1);
+        fits[0].push((x, v));
+        let mut free_start = (x, v);
+        if let Some((x, _)) = fits[1].last() {
+            let f = value(x);
+            evaluations += 1;
+            if f < free_start.1 {
+                free_start = (*x, f);
+            }
+        }
+        let (x, v, used) = minimise(&mut value, free_start.0);
         evaluations += used;
-        nll_per_tau.push(v);
-        start = x;
-        if best.as_ref().is_none_or(|b| v < b.1) {
-            best = Some((x, v, nll_per_tau.len() - 1));
-        }
+        fits[1].push(if v < free_start.1 { (x, v) } else { free_start });
+        taus.push(tau);
     }
-    let (x, nll, k) = best?;
-    let theta = clamp(&x);
-    let tau = tau_intervals(&model, &pieces, TAU_GRID_S[k]);
-    let p9 = passes9(&model.solutions, &gains, &tau, &theta);
-    let (rms, n_throws, n_samples) =
-        combine_mismatched(&model, &pieces, &gains, &p9, &tau, &theta, &nominal, throws)?;
-    Some(MismatchedDifference {
-        rms,
-        a_rad2_per_s: [theta[0], theta[1], theta[2]],
-        q_rad2_per_s3: [theta[3], theta[4], theta[5]],
-        gm_rad2_per_s2: [theta[6], theta[7], theta[8]],
-        tau_s: tau.tau,
-        white_pinned: pin_white,
-        nll,
-        nll_per_tau,
-        evaluations,
-        n_residuals: model.n_residuals,
-        n_throws,
-        n_samples,
-    })
+    let result = |fit: &[([f64; 9], f64)], white_pinned: bool| {
+        let (k, (x, nll)) = fit
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.1.total_cmp(&b.1.1))?;
+        let theta = clamp(x);
+        let tau = &taus[k];
+        let p9 = passes9(&model.solutions, &gains, tau, &theta);
+        let (rms, n_throws, n_samples) =
+            combine_mismatched(&model, &pieces, &gains, &p9, tau, &theta, &nominal, throws)?;
+        Some(MismatchedDifference {
+            rms,
+            a_rad2_per_s: [theta[0], theta[1], theta[2]],
+            q_rad2_per_s3: [theta[3], theta[4], theta[5]],
+            gm_rad2_per_s2: [theta[6], theta[7], theta[8]],
+            tau_s: tau.tau,
+            white_pinned,
+            nll: *nll,
+            nll_per_tau: fit.iter().map(|f| f.1).collect(),
+            evaluations,
+            n_residuals: model.n_residuals,
+            n_throws,
+            n_samples,
+        })
+    };
+    Some((result(&fits[0], true)?, result(&fits[1], false)?))
 }
 
 /// The filter's gains and its noise levels (`[a; 3]`, `[q; 3]`) on `model`.

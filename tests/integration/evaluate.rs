@@ -945,9 +945,11 @@ fn six_hours_through_the_filter(preset: &str, seed: &str, extra: &[&str]) -> Fig
 /// 4, 5; parent 10.40″, 10.54″, 11.48″, 12.14″):
 ///
 /// - through the filter's gains, white pinned (`six_state.mismatched`): 10.65″
-///   (+2.3 %), 10.80″ (+2.5 %), 11.49″ (+0.1 %), 12.17″ (+0.3 %);
-/// - the same with the white level free (`mismatched_free`): 10.83″ (+4.2 %), 11.00″
-///   (+4.3 %), 11.90″ (+3.6 %), 11.80″ (−2.8 %);
+///   (+2.3 %), 10.81″ (+2.5 %), 11.49″ (+0.1 %), 12.17″ (+0.3 %) (full noise seed 6,
+///   not run here: +1.5 %);
+/// - the same with the white level free (`mismatched_free`, an ill-determined fit):
+///   10.93″ (+5.1 %), 11.00″ (+4.3 %), 11.59″ (+0.9 %), 11.80″ (−2.8 %) (seed 6:
+///   −7.6 %);
 /// - the six-state model with the white level pinned (`white_from_instrument`): 10.65″
 ///   (+2.4 %), 10.69″ (+1.3 %), 11.14″ (−3.0 %), 11.16″ (−8.1 %);
 /// - the free six-state fit (`six_state`): 10.67″ (+2.6 %), 10.79″ (+2.4 %), 12.60″
