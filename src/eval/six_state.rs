@@ -78,6 +78,10 @@
 //!    angles are averaged; the fitted random walk's share in the cross-covariance is
 //!    then left out (it is ≈ 0 on the white-noise preset).
 //!
+//! Cost: ≈ 12–34 thousand likelihood evaluations for both fits on a 6 h flight,
+//! `evaluate` 18–33 s there instead of ≈ 7 s (release build, 2 cores shared with two
+//! other jobs); sequential, so the same on any thread count.
+//!
 //! At the filter's own levels and no Gauss–Markov term the mismatched model is the
 //! six-state model and gives the UKF estimate back (tested on a real reconstruction).
 //! Within a throw it is evaluated at piece boundaries ≤ 0.5 s apart (trapezoid), not at
@@ -1165,6 +1169,7 @@ pub struct MismatchedDifference {
     /// NLL of the best fit, and the best NLL per correlation time of [`TAU_GRID_S`].
     pub nll: f64,
     pub nll_per_tau: Vec<f64>,
+    /// Likelihood evaluations of the pinned and the free fit together (one search).
     pub evaluations: usize,
     pub n_residuals: usize,
     pub n_throws: usize,
