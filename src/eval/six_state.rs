@@ -42,39 +42,88 @@
 //! With an isotropic white noise, no drift and a boresight that does not move, the
 //! pointing part decouples and this is appendix A (tested).
 //!
-//! What it cannot represent: errors that are neither white nor a random-walk bias —
-//! the full-noise preset's power-law (1/f-like) gyro noise and magnetic pickup, and
-//! residual gain and misalignment errors after calibration, which grow with the rate,
-//! not with time. The fit absorbs them into `a` and `q` as best it can.
+//! What the six-state model cannot represent: errors that are neither white nor a
+//! random-walk bias — the full-noise preset's power-law (1/f-like, conventions.md §2
+//! eq. 2) gyro noise and magnetic pickup, and residual gain and misalignment errors
+//! after calibration, which grow with the rate, not with time. The fit absorbs them
+//! into `a` and `q` as best it can: on full noise it leans white (fitted white levels
+//! 20–27 ″²/s against the instrument's 16), which overstates the error mid-throw.
+//!
+//! **The mismatched view** ([`six_state_mismatched`], `six_state.mismatched` in the
+//! report). Two things the six-state fit gets wrong on full noise, each fixed here:
+//!
+//! 1. *The error model.* A first-order Gauss–Markov rate error `g` per camera axis
+//!    (`g' = −g/τ + w_g`, stationary variance `s_i`) joins the state: the band between
+//!    a white rate error (τ → 0) and a random-walk bias (τ → ∞) where power-law noise
+//!    with its knee at ≈ 5 mHz puts most of its power on 40 s throws. τ is profiled over
+//!    [`TAU_GRID_S`] (10–320 s), the levels fitted at each (Nelder–Mead in log space).
+//!    The white level is pinned at the instrument record's (measured on the ground,
+//!    fig. 3: the residuals near the turnarounds hardly tell it from the rest); the
+//!    same with it free is `mismatched_free`.
+//! 2. *The filter.* The residuals are the prediction errors of `reconstruct`'s filter,
+//!    whose gains come from its own white + random-walk model (the instrument record's
+//!    `white_noise_rad_s` and `bias_random_walk_rad_s_per_sqrt_s`), not from the fitted
+//!    one; and its error is that of those gains, not of the optimal filter for the
+//!    fitted model (which would understate it: the real filter is not optimal for 1/f
+//!    noise). So the model filter here MIRRORS the real filter: its gains and its
+//!    averaging weights are computed at the filter's own levels, and the true error
+//!    covariance (9-state: ε, β, g) is propagated through those gains (Joseph form)
+//!    under the fitted error model; the likelihood of a residual uses the true
+//!    innovation covariance. The forward and backward errors are correlated through the
+//!    rate error they share at each time, `C = P̃_F,εg·S⁻¹·P̃_B,gε` (given the whole state,
+//!    past and future are independent; with diffuse pass priors each pass's error
+//!    depends on the state only through g), and the average `W_F·x̂_F + W_B·x̂_B` with
+//!    the filter's own `W` counts it. Without a bias state in the filter
+//!    (`bias_model = none`) the filter's rate errors are not estimated and only the
+//!    angles are averaged; the fitted random walk's share in the cross-covariance is
+//!    then left out (it is ≈ 0 on the white-noise preset).
+//!
+//! Cost: ≈ 12–34 thousand likelihood evaluations for both fits on a 6 h flight,
+//! `evaluate` 18–33 s there instead of ≈ 7 s (release build, 2 cores shared with two
+//! other jobs); sequential, so the same on any thread count.
+//!
+//! At the filter's own levels and no Gauss–Markov term the mismatched model is the
+//! six-state model and gives the UKF estimate back (tested on a real reconstruction).
+//! Within a throw it is evaluated at piece boundaries ≤ 0.5 s apart (trapezoid), not at
+//! every sample; the Gauss–Markov term is integrated per piece with `A` its mean and `g`
+//! held (`h/τ ≤ 0.05`; tested against the closed form at a fixed attitude).
 //!
 //! **Measured** (6 h LD flights, `--throw-tolerance 5`, `gyrostar simulate --preset P
 //! --duration 6h --seed S`, `reconstruct` (`--calibrate` for full noise), `evaluate
-//! --truth`; pooled RMS):
+//! --truth`; pooled RMS; relative to the parent difference):
 //!
-//! | flight | throws | parent | eq. 4 | two-state | six-state | angles only | white pinned | UKF |
-//! |---|---|---|---|---|---|---|---|---|
-//! | white noise, seed 4 | 247 | 10.40″ | 11.40″ | 11.29″ | 10.67″ (+2.6 %) | 10.77″ | 10.65″ (+2.4 %) | 10.65″ |
-//! | white noise, seed 5 | 206 | 10.54″ | 11.60″ | 11.57″ | 10.79″ (+2.4 %) | 10.86″ | 10.69″ (+1.3 %) | 10.68″ |
-//! | full noise, seed 4 | 247 | 11.48″ | 16.55″ | 15.61″ | 12.60″ (+9.7 %) | 14.26″ | 11.14″ (−3.0 %) | 11.32″ |
-//! | full noise, seed 5 | 206 | 12.14″ | 17.80″ | 16.67″ | 13.40″ (+10.4 %) | 14.74″ | 11.16″ (−8.1 %) | 11.40″ |
+//! | flight | throws | parent | eq. 4 | two-state | six-state | white pinned | mismatched | mismatched, white free | UKF |
+//! |---|---|---|---|---|---|---|---|---|---|
+//! | white noise, seed 4 | 247 | 10.40″ | 11.40″ | 11.29″ | 10.67″ (+2.6 %) | 10.65″ (+2.4 %) | 10.65″ (+2.3 %) | 10.93″ (+5.1 %) | 10.65″ |
+//! | white noise, seed 5 | 206 | 10.54″ | 11.60″ | 11.57″ | 10.79″ (+2.4 %) | 10.69″ (+1.3 %) | 10.81″ (+2.5 %) | 11.00″ (+4.3 %) | 10.68″ |
+//! | full noise, seed 4 | 247 | 11.48″ | 16.55″ | 15.61″ | 12.60″ (+9.7 %) | 11.14″ (−3.0 %) | 11.49″ (+0.1 %) | 11.59″ (+0.9 %) | 11.32″ |
+//! | full noise, seed 5 | 206 | 12.14″ | 17.80″ | 16.67″ | 13.40″ (+10.4 %) | 11.16″ (−8.1 %) | 12.17″ (+0.3 %) | 11.80″ (−2.8 %) | 11.40″ |
+//! | full noise, seed 6 | 243 | 11.76″ | 16.68″ | 15.83″ | 13.14″ (+11.8 %) | 11.20″ (−4.8 %) | 11.93″ (+1.5 %) | 10.86″ (−7.6 %) | 11.34″ |
 //!
 //! (full noise calibrated; "white pinned": [`six_state_with_white`] at the instrument
-//! record's white level; UKF: the filter's own claim, eq. 3.) Run at the filter's own
-//! noise levels instead of fitted ones ([`six_state_with_noise`]) the model gives the
-//! UKF estimate back to 0.1 % (10.65″, 11.33″, 11.40″ on seeds 4 white, 4 and 5 full):
-//! the motion, the roll coupling and the combination are the filter's; what differs is
-//! only what the residuals say the noise is.
+//! record's white level; "mismatched": [`six_state_mismatched`]; UKF: the filter's own
+//! claim, eq. 3.) The fitted correlation times: 40, 10 and 20 s (seeds 4, 5, 6) on full
+//! noise, where the profile is shallow (ΔNLL ≤ 1.3, 3.1, 2.6 across the grid). With the
+//! white level free the fit is degenerate — a short-τ Gauss–Markov term trades with
+//! white noise, and the white level of one axis goes to its floor on four of the five
+//! flights (often the boresight axis, which only the roll residuals see) — and its
+//! figure moves by several per cent for a change in NLL of 0.1–0.9 between optimiser
+//! starts (full noise seed 5: −2.8 % or +8.5 %): hence the white level pinned for the
+//! figure to read; on white
+//! noise the Gauss–Markov levels go to their floor or near it (0.13 ″²/s² on one axis
+//! of seed 5). Run at the filter's own noise levels instead of fitted ones
+//! ([`six_state_with_noise`]) the six-state model gives the UKF estimate back to 0.1 %
+//! (10.65″, 11.33″, 11.40″ on seeds 4 white, 4 and 5 full).
 //!
-//! On white noise the fitted white levels of the two pointing axes are 14.6–18.4 ″²/s
-//! against the configured 16.0 (σθ0 = 0.4″ at 100.16 Hz). On full noise they come out
-//! 20–27 ″²/s: the power-law noise between solutions is neither white nor a random-walk
-//! bias, and the likelihood, which sees the residuals only near the turnarounds (≈ 35–45
-//! s), splits it toward the white term, which overstates the error mid-throw. Pinning
-//! the white level at the instrument's 16 ″²/s (the likelihood prefers the free fit by
-//! only 1.7 and 3.5) goes below the parent difference instead (−3.0 %, −8.1 %), with
-//! the UKF estimate, since on seed 5 the filter itself is 6 % optimistic: the truth lies
-//! between, and the report gives both (`six_state` and
-//! `six_state.white_from_instrument`).
+//! On white noise the six-state fit's white levels of the two pointing axes are
+//! 14.6–18.4 ″²/s against the configured 16.0 (σθ0 = 0.4″ at 100.16 Hz). On full noise
+//! its white levels come out 20–27 ″²/s, and pinning the white level alone
+//! (`white_from_instrument`) goes below the parent difference (−3.0 %, −8.1 %), with
+//! the UKF estimate, since the filter is optimistic there (6 % on seed 5): an optimal
+//! filter for a white + drift model sees too little error. The mismatched model holds
+//! both ends: its fitted errors are the filter's where the residuals say nothing more
+//! (white noise: +2.3 %, the UKF estimate itself), and it sees the filter's own excess
+//! error on full noise.
 
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
@@ -380,13 +429,14 @@ fn clamp_params(x: &[f64; 6]) -> [f64; 6] {
 }
 
 /// Nelder–Mead on `f` from `start` with initial steps `step` (standard coefficients),
-/// until the simplex's values agree to `1e-7` or `max_evaluations`. Returns the best
+/// until the simplex's values agree to `tolerance` or `max_evaluations`. Returns the best
 /// point, its value and the evaluations used.
 fn nelder_mead<const D: usize>(
     f: &mut dyn FnMut(&[f64; D]) -> f64,
     start: [f64; D],
     step: f64,
     max_evaluations: usize,
+    tolerance: f64,
 ) -> ([f64; D], f64, usize) {
     let mut evaluations = 0;
     let mut eval = |x: &[f64; D], evaluations: &mut usize| {
@@ -404,7 +454,7 @@ fn nelder_mead<const D: usize>(
     while evaluations < max_evaluations {
         simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
         let (best, worst) = (simplex[0].1, simplex[D].1);
-        if (worst - best).abs() < 1e-7 {
+        if (worst - best).abs() < tolerance {
             break;
         }
         let mut centroid = [0.0; D];
@@ -506,7 +556,7 @@ fn fit(solutions: &[Solution], intervals: &[Interval]) -> ([f64; 6], f64, usize)
     for _ in 0..8 {
         let before = best_value;
         for step in [1.0, 0.3, 0.1] {
-            let (x, value, used) = nelder_mead(&mut nll, best, step, 3000);
+            let (x, value, used) = nelder_mead(&mut nll, best, step, 3000, 1e-7);
             evaluations += used;
             if value < best_value {
                 (best, best_value) = (clamp_params(&x), value);
@@ -551,7 +601,7 @@ fn fit_drift(solutions: &[Solution], intervals: &[Interval], a: f64) -> ([f64; 6
     for _ in 0..8 {
         let before = best_value;
         for step in [1.0, 0.3, 0.1] {
-            let (x, value, used) = nelder_mead(&mut nll, best, step, 2000);
+            let (x, value, used) = nelder_mead(&mut nll, best, step, 2000, 1e-7);
             evaluations += used;
             if value < best_value {
                 (best, best_value) = (x, value);
@@ -830,6 +880,678 @@ fn combined(pf: &M6, pb: &M6, rows: &[Vector3<f64>; 2]) -> Option<([f64; 2], [f6
     Some((v_full, v_angles))
 }
 
+// ---------------------------------------------------------------------------------
+// The mismatched view: a Gauss–Markov rate error, seen through the filter's own gains.
+// ---------------------------------------------------------------------------------
+
+type M9 = SMatrix<f64, 9, 9>;
+type M63 = SMatrix<f64, 6, 3>;
+
+/// The longest piece the Gauss–Markov term is integrated over, s (the correlation
+/// times tried are ≥ 20× longer).
+const CHUNK_S: f64 = 0.5;
+
+/// The correlation times profiled, s: log-spaced over the band between a white rate
+/// error (τ → 0) and a random-walk bias (τ → ∞) that the throws (≈ 40 s) can tell.
+pub const TAU_GRID_S: [f64; 6] = [10.0, 20.0, 40.0, 80.0, 160.0, 320.0];
+
+/// The log-space bounds of the Gauss–Markov variance: [1e-6, 1e4] ″²/s².
+const LN_S: (f64, f64) = (
+    -13.815_510_557_964_274 + LN_ARCSEC2,
+    9.210_340_371_976_184 + LN_ARCSEC2,
+);
+
+fn embed(m: &M6) -> M9 {
+    let mut out = M9::zeros();
+    out.fixed_view_mut::<6, 6>(0, 0).copy_from(m);
+    out
+}
+
+/// One piece's 9-state transition (ε, β, g) and the Gauss–Markov process-noise bases
+/// per unit stationary variance, forward or backward (`c = ∫A` over the piece, `h` its
+/// length). The stationary process is time-reversible, so backward is the same law with
+/// `−A`. Within a piece `A` is taken as its mean and `g` as held (`h ≪ τ`).
+fn gm_piece(c: &Matrix3<f64>, h: f64, tau: f64, forward: bool) -> (M9, [M9; 3]) {
+    let sign = if forward { 1.0 } else { -1.0 };
+    let decay = (-h / tau).exp();
+    let f = if h > 0.0 {
+        tau * (1.0 - decay) / h
+    } else {
+        1.0
+    };
+    let mut phi = M9::identity();
+    phi.fixed_view_mut::<3, 3>(0, 3).copy_from(&(c * sign));
+    phi.fixed_view_mut::<3, 3>(0, 6)
+        .copy_from(&(c * (sign * f)));
+    for i in 0..3 {
+        phi[(6 + i, 6 + i)] = decay;
+    }
+    // g' = −g/τ + w_g, E[w_g²] = 2s/τ: per unit s the intensity is 2/τ.
+    let k = 2.0 / tau;
+    let mut q = [M9::zeros(); 3];
+    for (i, m) in q.iter_mut().enumerate() {
+        let ci: Vector3<f64> = c.column(i).into();
+        m.fixed_view_mut::<3, 3>(0, 0)
+            .copy_from(&(ci * ci.transpose() * (k * h / 3.0)));
+        let eg = ci * (sign * k * h / 2.0);
+        m.fixed_view_mut::<3, 1>(0, 6 + i).copy_from(&eg);
+        m.fixed_view_mut::<1, 3>(6 + i, 0)
+            .copy_from(&eg.transpose());
+        m[(6 + i, 6 + i)] = 1.0 - (-2.0 * h / tau).exp();
+    }
+    (phi, q)
+}
+
+/// `Φ·P·Φᵀ + Σ θ_p·Q_p` on the 9-state.
+fn propagate9(p: &M9, phi: &M9, q: &[M9; 9], theta: &[f64; 9]) -> M9 {
+    let mut out = phi * p * phi.transpose();
+    for (qp, t) in q.iter().zip(theta) {
+        out += qp * *t;
+    }
+    out
+}
+
+/// One piece's full 9-state transition and all nine bases (white, drift, Gauss–Markov).
+fn piece9(s: &Sums, tau: f64, forward: bool) -> (M9, [M9; 9]) {
+    let (_, q6) = step(&Sums::zero(), s, forward);
+    let (phi, qg) = gm_piece(&s.c, s.l, tau, forward);
+    let mut q = [M9::zeros(); 9];
+    for k in 0..6 {
+        q[k] = embed(&q6[k]);
+    }
+    q[6..].copy_from_slice(&qg);
+    (phi, q)
+}
+
+/// An interval's transition and bases at correlation time `tau`, composed over its
+/// pieces. The white and drift bases are the exact interval ones (noise put into ε, β
+/// never reaches g), the Gauss–Markov ones are composed piece by piece.
+fn interval9(pieces: &[Sums], interval: &Interval, tau: f64, forward: bool) -> (M9, [M9; 9]) {
+    let mut phi = M9::identity();
+    let mut q = [M9::zeros(); 9];
+    let order: Box<dyn Iterator<Item = &Sums>> = if forward {
+        Box::new(pieces.iter())
+    } else {
+        Box::new(pieces.iter().rev())
+    };
+    for s in order {
+        let (phic, qg) = gm_piece(&s.c, s.l, tau, forward);
+        for (k, g) in qg.iter().enumerate() {
+            q[6 + k] = phic * q[6 + k] * phic.transpose() + g;
+        }
+        phi = phic * phi;
+    }
+    let (_, q6) = if forward {
+        &interval.forward
+    } else {
+        &interval.backward
+    };
+    for k in 0..6 {
+        q[k] = embed(&q6[k]);
+    }
+    (phi, q)
+}
+
+/// The filter's gain `K = P·Hᵀ·S⁻¹` at the prior `p` (6-state).
+fn gain(p: &M6, h3: &Matrix3<f64>, r: &Vector3<f64>) -> Option<M63> {
+    let mut h = M36::zeros();
+    h.fixed_view_mut::<3, 3>(0, 0).copy_from(h3);
+    let s = h * p * h.transpose() + Matrix3::from_diagonal(r);
+    Some(s.cholesky()?.solve(&(h * p)).transpose())
+}
+
+/// What `reconstruct`'s filter does on the solutions at its own noise levels: its gains
+/// (forward, backward) and posteriors, which the mismatched passes apply.
+struct FilterGains {
+    forward: Vec<M63>,
+    backward: Vec<M63>,
+    posteriors: Passes,
+    /// The prior at a pass start (without a bias state, none on the rate errors).
+    prior: M6,
+    has_bias: bool,
+}
+
+fn filter_gains(
+    solutions: &[Solution],
+    intervals: &[Interval],
+    theta: &[f64; 6],
+    prior: M6,
+) -> Option<FilterGains> {
+    let n = solutions.len();
+    let (mut forward, mut backward) = (vec![M63::zeros(); n], vec![M63::zeros(); n]);
+    let (mut post_f, mut post_b) = (vec![prior; n], vec![prior; n]);
+    let prior = || prior;
+    let mut p = prior();
+    for (i, sol) in solutions.iter().enumerate() {
+        p = if i > 0 && !sol.forward_start {
+            let (c, q) = &intervals[i - 1].forward;
+            propagate(&p, c, q, theta)
+        } else {
+            prior()
+        };
+        forward[i] = gain(&p, &sol.h, &sol.r)?;
+        p = update(&p, &sol.h, &sol.r, None).0;
+        post_f[i] = p;
+    }
+    for i in (0..n).rev() {
+        let sol = &solutions[i];
+        p = if i + 1 < n && !sol.backward_start {
+            let (c, q) = &intervals[i].backward;
+            propagate(&p, c, q, theta)
+        } else {
+            prior()
+        };
+        backward[i] = gain(&p, &sol.h, &sol.r)?;
+        p = update(&p, &sol.h, &sol.r, None).0;
+        post_b[i] = p;
+    }
+    Some(FilterGains {
+        forward,
+        backward,
+        posteriors: Passes {
+            forward: post_f,
+            backward: post_b,
+            nll: 0.0,
+        },
+        prior: prior(),
+        has_bias: (3..6).any(|i| prior()[(i, i)] > 0.0),
+    })
+}
+
+fn prior9(p0: &M6, theta: &[f64; 9]) -> M9 {
+    let mut p = embed(p0);
+    for i in 0..3 {
+        p[(6 + i, 6 + i)] = theta[6 + i];
+    }
+    p
+}
+
+/// The mismatched update: the filter's gain `k` applied to the true error covariance
+/// `p` (Joseph form, which holds for any gain), the NLL of `d` under the true
+/// innovation covariance.
+fn update9(
+    p: &M9,
+    h3: &Matrix3<f64>,
+    r: &Vector3<f64>,
+    k: &M63,
+    d: Option<&Vector3<f64>>,
+) -> (M9, f64) {
+    let mut h = SMatrix::<f64, 3, 9>::zeros();
+    h.fixed_view_mut::<3, 3>(0, 0).copy_from(h3);
+    let mut k9 = SMatrix::<f64, 9, 3>::zeros();
+    k9.fixed_view_mut::<6, 3>(0, 0).copy_from(k);
+    let nll = match d {
+        Some(d) => {
+            let s = h * p * h.transpose() + Matrix3::from_diagonal(r);
+            let Some(chol) = s.cholesky() else {
+                return (*p, f64::INFINITY);
+            };
+            let ln_det: f64 = 2.0 * (0..3).map(|i| chol.l()[(i, i)].ln()).sum::<f64>();
+            0.5 * (ln_det + d.dot(&chol.solve(d)))
+        }
+        None => 0.0,
+    };
+    let ikh = M9::identity() - k9 * h;
+    let post = ikh * p * ikh.transpose() + k9 * Matrix3::from_diagonal(r) * k9.transpose();
+    (0.5 * (post + post.transpose()), nll)
+}
+
+/// The flight's intervals at one correlation time.
+struct Tau {
+    tau: f64,
+    forward: Vec<(M9, [M9; 9])>,
+    backward: Vec<(M9, [M9; 9])>,
+}
+
+struct Passes9 {
+    forward: Vec<M9>,
+    backward: Vec<M9>,
+    nll: f64,
+}
+
+fn passes9(solutions: &[Solution], gains: &FilterGains, tau: &Tau, theta: &[f64; 9]) -> Passes9 {
+    let n = solutions.len();
+    let (mut forward, mut backward) = (vec![M9::zeros(); n], vec![M9::zeros(); n]);
+    let mut nll = 0.0;
+    let mut p = prior9(&gains.prior, theta);
+    for (i, sol) in solutions.iter().enumerate() {
+        p = if i > 0 && !sol.forward_start {
+            let (phi, q) = &tau.forward[i - 1];
+            propagate9(&p, phi, q, theta)
+        } else {
+            prior9(&gains.prior, theta)
+        };
+        let (post, term) = update9(&p, &sol.h, &sol.r, &gains.forward[i], sol.forward.as_ref());
+        nll += term;
+        p = post;
+        forward[i] = post;
+    }
+    for i in (0..n).rev() {
+        let sol = &solutions[i];
+        p = if i + 1 < n && !sol.backward_start {
+            let (phi, q) = &tau.backward[i];
+            propagate9(&p, phi, q, theta)
+        } else {
+            prior9(&gains.prior, theta)
+        };
+        let (post, term) = update9(
+            &p,
+            &sol.h,
+            &sol.r,
+            &gains.backward[i],
+            sol.backward.as_ref(),
+        );
+        nll += term;
+        p = post;
+        backward[i] = post;
+    }
+    Passes9 {
+        forward,
+        backward,
+        nll,
+    }
+}
+
+/// The mismatched six-state difference: the residuals' error model with a
+/// Gauss–Markov rate error, seen through the filter's own gains.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
+pub struct MismatchedDifference {
+    /// The real filter's averaged error under the fitted error model, rad.
+    pub rms: AxisRms,
+    /// The true errors: white per camera axis rad²/s, rate random walk rad²/s³,
+    /// Gauss–Markov rate error stationary variance rad²/s² and correlation time s.
+    pub a_rad2_per_s: [f64; 3],
+    pub q_rad2_per_s3: [f64; 3],
+    pub gm_rad2_per_s2: [f64; 3],
+    pub tau_s: f64,
+    /// Whether the white level was pinned at the instrument's.
+    pub white_pinned: bool,
+    /// NLL of the best fit, and the best NLL per correlation time of [`TAU_GRID_S`].
+    pub nll: f64,
+    pub nll_per_tau: Vec<f64>,
+    /// Likelihood evaluations of the pinned and the free fit together (one search).
+    pub evaluations: usize,
+    pub n_residuals: usize,
+    pub n_throws: usize,
+    pub n_samples: usize,
+}
+
+/// The pieces of each interval, at most [`CHUNK_S`] long.
+fn pieces_of(model: &Model<'_>) -> Vec<Vec<(Timestamp, Sums)>> {
+    model
+        .solutions
+        .windows(2)
+        .map(|w| {
+            let l = w[1].time.seconds_since(w[0].time);
+            let k = ((l / CHUNK_S).ceil() as usize).max(1);
+            let at = |j: usize| {
+                if j == k {
+                    w[1].time
+                } else {
+                    w[0].time
+                        .offset_by_s(l * j as f64 / k as f64)
+                        .unwrap_or(w[0].time)
+                }
+            };
+            (0..k)
+                .map(|j| (at(j + 1), model.motion.sums(at(j), at(j + 1))))
+                .collect()
+        })
+        .collect()
+}
+
+/// The intervals at correlation time `tau`.
+fn tau_intervals(model: &Model<'_>, pieces: &[Vec<(Timestamp, Sums)>], tau: f64) -> Tau {
+    let mut forward = Vec::with_capacity(pieces.len());
+    let mut backward = Vec::with_capacity(pieces.len());
+    for (p, interval) in pieces.iter().zip(&model.intervals) {
+        let sums: Vec<Sums> = p.iter().map(|(_, s)| *s).collect();
+        forward.push(interval9(&sums, interval, tau, true));
+        backward.push(interval9(&sums, interval, tau, false));
+    }
+    Tau {
+        tau,
+        forward,
+        backward,
+    }
+}
+
+/// Where the mismatched fit stops: NLL differences well below what moves the estimate
+/// (a change of 1e-3 in NLL moves it by far less than 0.01″).
+const TOLERANCE: f64 = 1e-6;
+
+/// Nelder–Mead cycles on `nll` over `D` log parameters from `start` (as [`fit`]).
+fn minimise<const D: usize>(
+    nll: &mut dyn FnMut(&[f64; D]) -> f64,
+    start: [f64; D],
+) -> ([f64; D], f64, usize) {
+    let (mut best, mut best_value, mut evaluations) = (start, nll(&start), 1);
+    for _ in 0..4 {
+        let before = best_value;
+        for step in [1.0, 0.3] {
+            let (x, value, used) = nelder_mead(nll, best, step, 1500, TOLERANCE);
+            evaluations += used;
+            if value < best_value {
+                (best, best_value) = (x, value);
+            }
+        }
+        if before - best_value < TOLERANCE {
+            break;
+        }
+    }
+    (best, best_value, evaluations)
+}
+
+/// The mismatched model fitted and combined. `nominal_a`, `nominal_q` are the filter's
+/// own levels (the instrument record's white noise as rad²/s and bias random walk as
+/// rad²/s³), which give its gains. Returns the fit with the true white level pinned at
+/// `nominal_a` (the instrument's white level, measured on the ground) and the fit with
+/// it free.
+#[allow(clippy::too_many_arguments)]
+pub fn six_state_mismatched(
+    residual_times: &[Timestamp],
+    raw: &[ResidualSample],
+    counted: &[ResidualSample],
+    sample_times: &[Timestamp],
+    attitudes: &[Attitude],
+    throws: &[Throw],
+    nominal_a: f64,
+    nominal_q: Option<f64>,
+) -> Option<(MismatchedDifference, MismatchedDifference)> {
+    if throws.is_empty() {
+        return None;
+    }
+    let model = Model::new(residual_times, raw, counted, sample_times, attitudes)?;
+    let (gains, nominal) = filter_of(&model, nominal_a, nominal_q)?;
+    let pieces = pieces_of(&model);
+    let clamp = |x: &[f64; 9]| {
+        let mut y = *x;
+        for (i, v) in y.iter_mut().enumerate() {
+            let (lo, hi) = match i {
+                0..3 => LN_A,
+                3..6 => LN_Q,
+                _ => LN_S,
+            };
+            *v = v.clamp(lo, hi);
+        }
+        y.map(f64::exp)
+    };
+    let ln_a = nominal_a.ln();
+    let pinned = |y: &[f64; 6]| [ln_a, ln_a, ln_a, y[0], y[1], y[2], y[3], y[4], y[5]];
+    // Per correlation time: the white level pinned, from the best isotropic (q, s) on a
+    // grid or the previous τ's best, whichever is better; then the white level freed
+    // from there (so the free fit is never worse than the pinned one).
+    const N: usize = 13;
+    let at = |r: (f64, f64), k: usize| r.0 + (r.1 - r.0) * k as f64 / (N - 1) as f64;
+    let mut fits: [Vec<([f64; 9], f64)>; 2] = [Vec::new(), Vec::new()];
+    let mut evaluations = 0;
+    let mut taus = Vec::with_capacity(TAU_GRID_S.len());
+    for &tau_s in &TAU_GRID_S {
+        let tau = tau_intervals(&model, &pieces, tau_s);
+        let mut value = |x: &[f64; 9]| passes9(&model.solutions, &gains, &tau, &clamp(x)).nll;
+        let mut start = ([0.0; 6], f64::INFINITY);
+        for i in 0..N {
+            for j in 0..N {
+                let (u, v) = (at(LN_Q, i), at(LN_S, j));
+                let y = [u, u, u, v, v, v];
+                let f = value(&pinned(&y));
+                evaluations += 1;
+                if f < start.1 {
+                    start = (y, f);
+                }
+            }
+        }
+        // Three starts, the best kept (the likelihood has ridges where a drift and a
+        // long-τ term, or two axes, trade): the grid's best, the previous τ's best, and
+        // the filter's own drift with the best isotropic Gauss–Markov level.
+        let mut starts = vec![start.0];
+        if let Some((x, _)) = fits[0].last() {
+            starts.push([x[3], x[4], x[5], x[6], x[7], x[8]]);
+        }
+        let ln_q = nominal[3].max(1e-30).ln().clamp(LN_Q.0, LN_Q.1);
+        let mut own = ([0.0; 6], f64::INFINITY);
+        for j in 0..N {
+            let v = at(LN_S, j);
+            let y = [ln_q, ln_q, ln_q, v, v, v];
+            let f = value(&pinned(&y));
+            evaluations += 1;
+            if f < own.1 {
+                own = (y, f);
+            }
+        }
+        starts.push(own.0);
+        let mut f = |y: &[f64; 6]| value(&pinned(y));
+        let mut best = ([0.0; 6], f64::INFINITY);
+        for start in starts {
+            let (y, v, used) = minimise(&mut f, start);
+            evaluations += used;
+            if v < best.1 {
+                best = (y, v);
+            }
+        }
+        let (x, v) = (pinned(&best.0), best.1);
+        fits[0].push((x, v));
+        let mut free_start = (x, v);
+        if let Some((x, _)) = fits[1].last() {
+            let f = value(x);
+            evaluations += 1;
+            if f < free_start.1 {
+                free_start = (*x, f);
+            }
+        }
+        let (x, v, used) = minimise(&mut value, free_start.0);
+        evaluations += used;
+        fits[1].push(if v < free_start.1 { (x, v) } else { free_start });
+        taus.push(tau);
+    }
+    let result = |fit: &[([f64; 9], f64)], white_pinned: bool| {
+        let (k, (x, nll)) = fit
+            .iter()
+            .enumerate()
+            .min_by(|a, b| a.1.1.total_cmp(&b.1.1))?;
+        let theta = clamp(x);
+        let tau = &taus[k];
+        let p9 = passes9(&model.solutions, &gains, tau, &theta);
+        let (rms, n_throws, n_samples) =
+            combine_mismatched(&model, &pieces, &gains, &p9, tau, &theta, &nominal, throws)?;
+        Some(MismatchedDifference {
+            rms,
+            a_rad2_per_s: [theta[0], theta[1], theta[2]],
+            q_rad2_per_s3: [theta[3], theta[4], theta[5]],
+            gm_rad2_per_s2: [theta[6], theta[7], theta[8]],
+            tau_s: tau.tau,
+            white_pinned,
+            nll: *nll,
+            nll_per_tau: fit.iter().map(|f| f.1).collect(),
+            evaluations,
+            n_residuals: model.n_residuals,
+            n_throws,
+            n_samples,
+        })
+    };
+    Some((result(&fits[0], true)?, result(&fits[1], false)?))
+}
+
+/// The filter's gains and its noise levels (`[a; 3]`, `[q; 3]`) on `model`.
+fn filter_of(
+    model: &Model<'_>,
+    nominal_a: f64,
+    nominal_q: Option<f64>,
+) -> Option<(FilterGains, [f64; 6])> {
+    if !(nominal_a > 0.0 && nominal_q.is_none_or(|q| q >= 0.0)) {
+        return None;
+    }
+    // Without a bias state (`bias_model = none`, a 3-state filter) the filter's rate
+    // errors are not estimated: no prior on them and no drift, so its gains on them
+    // vanish; the true rate errors then start at zero at a pass start.
+    let mut p0 = prior();
+    if nominal_q.is_none() {
+        for i in 3..6 {
+            p0[(i, i)] = 0.0;
+        }
+    }
+    let nominal_q = nominal_q.unwrap_or(0.0);
+    let nominal = [
+        nominal_a, nominal_a, nominal_a, nominal_q, nominal_q, nominal_q,
+    ];
+    Some((
+        filter_gains(&model.solutions, &model.intervals, &nominal, p0)?,
+        nominal,
+    ))
+}
+
+/// The mismatched model at given true noise levels (`theta`: white rad²/s, random walk
+/// rad²/s³, Gauss–Markov variance rad²/s² per camera axis; `tau_s` its correlation
+/// time) through the filter's gains at `nominal_a`, `nominal_q` (as
+/// [`six_state_mismatched`]). At the filter's own levels and no Gauss–Markov term it is
+/// the filter's own claim (tests/integration/evaluate.rs).
+#[allow(clippy::too_many_arguments)]
+pub fn six_state_mismatched_with_noise(
+    residual_times: &[Timestamp],
+    residuals: &[ResidualSample],
+    sample_times: &[Timestamp],
+    attitudes: &[Attitude],
+    throws: &[Throw],
+    nominal_a: f64,
+    nominal_q: Option<f64>,
+    theta: [f64; 9],
+    tau_s: f64,
+) -> Option<MismatchedDifference> {
+    let model = Model::new(
+        residual_times,
+        residuals,
+        residuals,
+        sample_times,
+        attitudes,
+    )?;
+    let (gains, nominal) = filter_of(&model, nominal_a, nominal_q)?;
+    let pieces = pieces_of(&model);
+    let tau = tau_intervals(&model, &pieces, tau_s);
+    let p9 = passes9(&model.solutions, &gains, &tau, &theta);
+    let (rms, n_throws, n_samples) =
+        combine_mismatched(&model, &pieces, &gains, &p9, &tau, &theta, &nominal, throws)?;
+    Some(MismatchedDifference {
+        rms,
+        a_rad2_per_s: [theta[0], theta[1], theta[2]],
+        q_rad2_per_s3: [theta[3], theta[4], theta[5]],
+        gm_rad2_per_s2: [theta[6], theta[7], theta[8]],
+        tau_s,
+        white_pinned: false,
+        nll: p9.nll,
+        nll_per_tau: vec![p9.nll],
+        evaluations: 0,
+        n_residuals: model.n_residuals,
+        n_throws,
+        n_samples,
+    })
+}
+
+/// The real filter's averaged error over the samples of `throws`: at each piece
+/// boundary of a throw the filter's forward and backward estimates are averaged with
+/// the weights of its own covariances, `x̂ = W_F·x̂_F + W_B·x̂_B`, `W_F = P_B·(P_F+P_B)⁻¹`
+/// (nominal), and the true error covariance of that average is
+/// `W_F·P̃_F·W_Fᵀ + W_B·P̃_B·W_Bᵀ + W_F·C·W_Bᵀ + (…)ᵀ`, with `P̃` the true error
+/// covariances of the passes and `C = P̃_F,εg·S⁻¹·P̃_B,gε` their cross-covariance: the
+/// passes share the Gauss–Markov rate error at that time (given the full state past
+/// and future are independent, and with their diffuse priors the passes' errors depend
+/// on the state only through g). The trapezoid over the boundaries (≤ 0.5 s apart)
+/// stands for the mean over the throw's samples; throws weigh by their sample count.
+#[allow(clippy::too_many_arguments)]
+fn combine_mismatched(
+    model: &Model<'_>,
+    pieces: &[Vec<(Timestamp, Sums)>],
+    gains: &FilterGains,
+    p9: &Passes9,
+    tau: &Tau,
+    theta: &[f64; 9],
+    nominal: &[f64; 6],
+    throws: &[Throw],
+) -> Option<(AxisRms, usize, usize)> {
+    let times: Vec<Timestamp> = model.solutions.iter().map(|s| s.time).collect();
+    let s_inv = Matrix3::from_diagonal(&Vector3::new(
+        1.0 / theta[6],
+        1.0 / theta[7],
+        1.0 / theta[8],
+    ));
+    let (mut sum, mut n, mut n_throws) = ([0.0; 2], 0usize, 0usize);
+    for throw in throws {
+        let Some(i) = times.partition_point(|&t| t <= throw.start).checked_sub(1) else {
+            continue;
+        };
+        if i + 1 >= times.len() || times[i] != throw.start || times[i + 1] != throw.end {
+            continue;
+        }
+        let m = throw.sample_range(model.motion.times).len();
+        if m == 0 {
+            continue;
+        }
+        let p = &pieces[i];
+        let k = p.len();
+        // Forward and backward to every boundary 0..=k: nominal 6-state, true 9-state.
+        let mut fwd = Vec::with_capacity(k + 1);
+        let (mut pn, mut pa) = (gains.posteriors.forward[i], p9.forward[i]);
+        fwd.push((pn, pa));
+        for (_, s) in p {
+            let (c, q) = step(&Sums::zero(), s, true);
+            pn = propagate(&pn, &c, &q, nominal);
+            let (phi, q9) = piece9(s, tau.tau, true);
+            pa = propagate9(&pa, &phi, &q9, theta);
+            fwd.push((pn, pa));
+        }
+        let mut bwd = vec![(M6::zeros(), M9::zeros()); k + 1];
+        let (mut pn, mut pa) = (gains.posteriors.backward[i + 1], p9.backward[i + 1]);
+        bwd[k] = (pn, pa);
+        for j in (0..k).rev() {
+            let s = &p[j].1;
+            let (c, q) = step(&Sums::zero(), s, false);
+            pn = propagate(&pn, &c, &q, nominal);
+            let (phi, q9) = piece9(s, tau.tau, false);
+            pa = propagate9(&pa, &phi, &q9, theta);
+            bwd[j] = (pn, pa);
+        }
+        let mut throw_sum = [0.0; 2];
+        for j in 0..=k {
+            let time = if j == 0 { throw.start } else { p[j - 1].0 };
+            let attitude = model.motion.attitude_at(time)?;
+            let rows = pointing_rows(attitude);
+            let ((nf, af), (nb, ab)) = (&fwd[j], &bwd[j]);
+            let af6: M6 = af.fixed_view::<6, 6>(0, 0).into();
+            let ab6: M6 = ab.fixed_view::<6, 6>(0, 0).into();
+            let c: M6 = af.fixed_view::<6, 3>(0, 6) * s_inv * ab.fixed_view::<3, 6>(6, 0);
+            let angles: Matrix3<f64> = if gains.has_bias {
+                let inv = (nf + nb).try_inverse()?;
+                let (wf, wb) = (nb * inv, nf * inv);
+                let cross = wf * c * wb.transpose();
+                let total = wf * af6 * wf.transpose()
+                    + wb * ab6 * wb.transpose()
+                    + cross
+                    + cross.transpose();
+                total.fixed_view::<3, 3>(0, 0).into()
+            } else {
+                // A 3-state filter averages the angles alone.
+                let angle = |m: &M6| -> Matrix3<f64> { m.fixed_view::<3, 3>(0, 0).into() };
+                let inv = (angle(nf) + angle(nb)).try_inverse()?;
+                let (wf, wb) = (angle(nb) * inv, angle(nf) * inv);
+                let cross = wf * angle(&c) * wb.transpose();
+                wf * angle(&af6) * wf.transpose()
+                    + wb * angle(&ab6) * wb.transpose()
+                    + cross
+                    + cross.transpose()
+            };
+            let weight = if j == 0 || j == k { 0.5 } else { 1.0 };
+            for (axis, h) in rows.iter().enumerate() {
+                throw_sum[axis] += weight * h.dot(&(angles * h)).max(0.0);
+            }
+        }
+        for axis in 0..2 {
+            sum[axis] += throw_sum[axis] * m as f64 / k as f64;
+        }
+        n += m;
+        n_throws += 1;
+    }
+    Some((AxisRms::from_sums(sum[0], sum[1], n)?, n_throws, n))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -854,6 +1576,55 @@ mod tests {
             assert_relative_eq!(about_boresight[0], 0.0, epsilon = 1e-7);
             assert_relative_eq!(about_boresight[1], 0.0, epsilon = 1e-7);
             assert_relative_eq!(about_boresight[2].abs(), 1.0, epsilon = 1e-6);
+        }
+    }
+
+    #[test]
+    fn a_gauss_markov_rate_error_composes_to_the_closed_form() {
+        // At a fixed attitude (A = I) a stationary rate error of variance 1 and
+        // correlation time τ puts 2τ²(T/τ − 1 + e^(−T/τ)) into the angle over T: the
+        // rate error at the start moves it by τ(1 − e^(−T/τ)), the noise the rest; the
+        // rate error itself gets 1 − e^(−2T/τ) from the noise.
+        let (tau, t) = (30.0, 40.0);
+        let one = Matrix3::identity();
+        let pieces: Vec<Sums> = (0..80)
+            .map(|_| {
+                let mut s = Sums::zero();
+                s.add(&one, t / 80.0);
+                s
+            })
+            .collect();
+        let mut total = Sums::zero();
+        total.add(&one, t);
+        let interval = Interval {
+            sums: total,
+            forward: step(&Sums::zero(), &total, true),
+            backward: step(&Sums::zero(), &total, false),
+        };
+        let decay = (-t / tau).exp();
+        for forward in [true, false] {
+            let (phi, q) = interval9(&pieces, &interval, tau, forward);
+            for i in 0..3 {
+                let g = &q[6 + i];
+                // From the noise alone, and with the start's rate error: the stationary.
+                let stationary = 2.0 * tau * tau * (t / tau - 1.0 + decay);
+                let from_start = (tau * (1.0 - decay)).powi(2);
+                assert_relative_eq!(g[(i, i)], stationary - from_start, max_relative = 2e-3);
+                assert_relative_eq!(
+                    g[(i, i)] + phi[(i, 6 + i)].powi(2),
+                    stationary,
+                    max_relative = 1e-3
+                );
+                assert_relative_eq!(g[(6 + i, 6 + i)], 1.0 - decay * decay, max_relative = 1e-9);
+                assert_relative_eq!(
+                    phi[(i, 6 + i)],
+                    if forward { 1.0 } else { -1.0 } * tau * (1.0 - decay),
+                    max_relative = 1e-9
+                );
+                assert_relative_eq!(phi[(6 + i, 6 + i)], decay, max_relative = 1e-9);
+                // Nothing leaks to the other axes.
+                assert_eq!(g[((i + 1) % 3, (i + 1) % 3)], 0.0);
+            }
         }
     }
 
