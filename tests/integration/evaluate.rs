@@ -949,7 +949,7 @@ fn six_hours_through_the_filter(preset: &str, seed: &str, extra: &[&str]) -> Fig
 ///   not run here: +1.5 %);
 /// - the same with the white level free (`mismatched_free`, an ill-determined fit):
 ///   10.93″ (+5.1 %), 11.00″ (+4.3 %), 11.59″ (+0.9 %), 11.80″ (−2.8 %) (seed 6:
-///   −7.6 %);
+///   −7.6 %); asserted within 12 %;
 /// - the six-state model with the white level pinned (`white_from_instrument`): 10.65″
 ///   (+2.4 %), 10.69″ (+1.3 %), 11.14″ (−3.0 %), 11.16″ (−8.1 %);
 /// - the free six-state fit (`six_state`): 10.67″ (+2.6 %), 10.79″ (+2.4 %), 12.60″
@@ -968,10 +968,12 @@ fn assert_six_state_within_10_percent(preset: &str, figures: &Figures) {
         ("six-state", six_state, 0.12),
         ("six-state, white pinned", six_state_white_pinned, 0.10),
         ("through the filter's gains", mismatched, 0.10),
+        // Ill-determined (one axis's white level at its floor on most flights; seed 5
+        // moved between −2.8 % and +8.5 % with the optimiser's starts): the 12 % margin.
         (
             "through the filter's gains, white free",
             mismatched_free,
-            0.10,
+            0.12,
         ),
     ] {
         assert!(
