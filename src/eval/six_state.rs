@@ -1111,39 +1111,55 @@ struct Passes9 {
 
 fn passes9(solutions: &[Solution], gains: &FilterGains, tau: &Tau, theta: &[f64; 9]) -> Passes9 {
     let n = solutions.len();
-    let (mut forward, mut backward) = (vec![M9::zeros(); n], vec![M9::zeros(); n]);
-    let mut nll = 0.0;
-    let mut p = prior9(&gains.prior, theta);
-    for (i, sol) in solutions.iter().enumerate() {
-        p = if i > 0 && !sol.forward_start {
-            let (phi, q) = &tau.forward[i - 1];
-            propagate9(&p, phi, q, theta)
-        } else {
-            prior9(&gains.prior, theta)
-        };
-        let (post, term) = update9(&p, &sol.h, &sol.r, &gains.forward[i], sol.forward.as_ref());
+    // The two passes are independent (each starts from the prior): run at once. The NLL
+    // adds the forward terms, then the backward ones in the backward pass's order — the
+    // order of one sequential loop, so the same bits on any thread count.
+    let forward_pass = || {
+        let mut forward = vec![M9::zeros(); n];
+        let mut nll = 0.0;
+        let mut p = prior9(&gains.prior, theta);
+        for (i, sol) in solutions.iter().enumerate() {
+            p = if i > 0 && !sol.forward_start {
+                let (phi, q) = &tau.forward[i - 1];
+                propagate9(&p, phi, q, theta)
+            } else {
+                prior9(&gains.prior, theta)
+            };
+            let (post, term) = update9(&p, &sol.h, &sol.r, &gains.forward[i], sol.forward.as_ref());
+            nll += term;
+            p = post;
+            forward[i] = post;
+        }
+        (forward, nll)
+    };
+    let backward_pass = || {
+        let mut backward = vec![M9::zeros(); n];
+        let mut terms = Vec::with_capacity(n);
+        let mut p = prior9(&gains.prior, theta);
+        for i in (0..n).rev() {
+            let sol = &solutions[i];
+            p = if i + 1 < n && !sol.backward_start {
+                let (phi, q) = &tau.backward[i];
+                propagate9(&p, phi, q, theta)
+            } else {
+                prior9(&gains.prior, theta)
+            };
+            let (post, term) = update9(
+                &p,
+                &sol.h,
+                &sol.r,
+                &gains.backward[i],
+                sol.backward.as_ref(),
+            );
+            terms.push(term);
+            p = post;
+            backward[i] = post;
+        }
+        (backward, terms)
+    };
+    let ((forward, mut nll), (backward, terms)) = rayon::join(forward_pass, backward_pass);
+    for term in terms {
         nll += term;
-        p = post;
-        forward[i] = post;
-    }
-    for i in (0..n).rev() {
-        let sol = &solutions[i];
-        p = if i + 1 < n && !sol.backward_start {
-            let (phi, q) = &tau.backward[i];
-            propagate9(&p, phi, q, theta)
-        } else {
-            prior9(&gains.prior, theta)
-        };
-        let (post, term) = update9(
-            &p,
-            &sol.h,
-            &sol.r,
-            &gains.backward[i],
-            sol.backward.as_ref(),
-        );
-        nll += term;
-        p = post;
-        backward[i] = post;
     }
     Passes9 {
         forward,
