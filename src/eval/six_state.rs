@@ -553,20 +553,38 @@ fn fit(solutions: &[Solution], intervals: &[Interval]) -> ([f64; 6], f64, usize)
     // improves the likelihood. One Nelder–Mead run stalls on the ridges where a white
     // and a drifting term trade, or where a term goes to its bound (measured on a 6 h
     // white-noise flight: ΔNLL 2.0 left after two runs, the estimate 2.6 % higher).
+    let grid = |k: usize, i: usize| at(if k < 3 { LN_A } else { LN_Q }, i);
+    let (best, best_value, used) =
+        refine(&mut nll, (best, best_value), 3000, N, grid, clamp_params);
+    (best, best_value, evaluations + used)
+}
+
+/// Cycles of Nelder–Mead restarts from the best point with shrinking simplices (steps 1,
+/// 0.3, 0.1; at most `max_evaluations` each; an accepted point passes through `tidy`)
+/// and a scan of each parameter alone over `grid(k, 0..n)`, until a cycle improves the
+/// NLL by less than 1e-6 (at most 8 cycles); with the evaluations used.
+fn refine<const D: usize>(
+    nll: &mut dyn FnMut(&[f64; D]) -> f64,
+    (mut best, mut best_value): ([f64; D], f64),
+    max_evaluations: usize,
+    n: usize,
+    grid: impl Fn(usize, usize) -> f64,
+    tidy: impl Fn(&[f64; D]) -> [f64; D],
+) -> ([f64; D], f64, usize) {
+    let mut evaluations = 0;
     for _ in 0..8 {
         let before = best_value;
         for step in [1.0, 0.3, 0.1] {
-            let (x, value, used) = nelder_mead(&mut nll, best, step, 3000, 1e-7);
+            let (x, value, used) = nelder_mead(nll, best, step, max_evaluations, 1e-7);
             evaluations += used;
             if value < best_value {
-                (best, best_value) = (clamp_params(&x), value);
+                (best, best_value) = (tidy(&x), value);
             }
         }
-        for k in 0..6 {
-            let range = if k < 3 { LN_A } else { LN_Q };
-            for i in 0..N {
+        for k in 0..D {
+            for i in 0..n {
                 let mut x = best;
-                x[k] = at(range, i);
+                x[k] = grid(k, i);
                 let value = nll(&x);
                 evaluations += 1;
                 if value < best_value {
@@ -598,31 +616,9 @@ fn fit_drift(solutions: &[Solution], intervals: &[Interval], a: f64) -> ([f64; 6
             (best, best_value) = (x, value);
         }
     }
-    for _ in 0..8 {
-        let before = best_value;
-        for step in [1.0, 0.3, 0.1] {
-            let (x, value, used) = nelder_mead(&mut nll, best, step, 2000, 1e-7);
-            evaluations += used;
-            if value < best_value {
-                (best, best_value) = (x, value);
-            }
-        }
-        for k in 0..3 {
-            for i in 0..N {
-                let mut x = best;
-                x[k] = at(i);
-                let value = nll(&x);
-                evaluations += 1;
-                if value < best_value {
-                    (best, best_value) = (x, value);
-                }
-            }
-        }
-        if before - best_value < 1e-6 {
-            break;
-        }
-    }
-    (full(&best), best_value, evaluations)
+    let (best, best_value, used) =
+        refine(&mut nll, (best, best_value), 2000, N, |_, i| at(i), |x| *x);
+    (full(&best), best_value, evaluations + used)
 }
 
 /// [`six_state_difference`] with the white level pinned at the instrument's (`a`
