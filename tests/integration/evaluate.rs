@@ -1027,14 +1027,19 @@ fn six_hours_white_noise_seed_5_six_state_within_10_percent() {
 #[test]
 #[ignore = "acceptance: 6 h full-noise flight through simulate, reconstruct --calibrate, evaluate"]
 fn six_hours_full_noise_through_the_filter_star_camera_is_a_conservative_bound() {
-    let figures = six_hours_through_the_filter("full-noise", "4", &["--calibrate"]);
+    assert_full_noise_bounds("4");
+}
+/// What both full-noise acceptance runs assert, for one seed: the six-state estimates
+/// ([`assert_six_state_within_10_percent`]), and eq. 4 ≥ two-state ≥ parent difference.
+fn assert_full_noise_bounds(seed: &str) {
+    let figures = six_hours_through_the_filter("full-noise", seed, &["--calibrate"]);
     let Figures {
         parent,
         eq4,
         two_state,
         ..
     } = figures;
-    assert_six_state_within_10_percent("full noise, seed 4, calibrated", &figures);
+    assert_six_state_within_10_percent(&format!("full noise, seed {seed}, calibrated"), &figures);
     assert!(
         two_state >= parent,
         "two-state {two_state:.2}″ vs {parent:.2}″"
@@ -1051,22 +1056,7 @@ fn six_hours_full_noise_through_the_filter_star_camera_is_a_conservative_bound()
 #[test]
 #[ignore = "acceptance: 6 h full-noise flight (seed 5) through simulate, reconstruct --calibrate, evaluate"]
 fn six_hours_full_noise_seed_5_star_camera_is_a_conservative_bound() {
-    let figures = six_hours_through_the_filter("full-noise", "5", &["--calibrate"]);
-    let Figures {
-        parent,
-        eq4,
-        two_state,
-        ..
-    } = figures;
-    assert_six_state_within_10_percent("full noise, seed 5, calibrated", &figures);
-    assert!(
-        two_state >= parent,
-        "two-state {two_state:.2}″ vs {parent:.2}″"
-    );
-    assert!(
-        eq4 >= two_state,
-        "eq. 4 {eq4:.2}″ vs two-state {two_state:.2}″"
-    );
+    assert_full_noise_bounds("5");
 }
 
 /// The six-state model is the reconstruction's own error model: run at the noise levels
