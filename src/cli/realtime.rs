@@ -28,7 +28,9 @@ use crate::io::metadata::{self, Record, RecordReader, format_array, format_f64};
 use crate::io::topics;
 use crate::io::writer::Channel;
 use crate::io::{LogFile, LogWriter, Provenance, Stamped};
+use crate::model::astro::Observer;
 use crate::model::attitude::Attitude;
+use crate::model::sensor::{CoarseReading, CoarseSensorKind};
 use crate::model::time::Timestamp;
 use crate::model::units::{rad_to_arcsec, rad_to_deg};
 use crate::realtime::channel::Angle;
@@ -37,8 +39,6 @@ use crate::realtime::estimator::{RealtimeEstimator, SensorId, StarCameraFix};
 use crate::realtime::frame::GpsStatus;
 use crate::realtime::replay::{FlightInputs, replay};
 use crate::realtime::report::{Evaluator, Reference, render_text};
-use crate::sim::astro::Observer;
-use crate::sim::coarse::{CoarseReading, CoarseSensorKind};
 
 /// Name of the metadata record `realtime` writes: the offsets it ended with.
 pub const REALTIME_RECORD: &str = "realtime";
@@ -278,10 +278,10 @@ pub fn load_inputs(log: &LogFile, config: &RealtimeConfig) -> Result<FlightInput
         inputs.gyro.push((m.log_time, m.message.rate_rad_s));
     }
     for kind in CoarseSensorKind::ALL {
-        if !present.contains(kind.topic()) {
+        if !present.contains(topics::coarse(kind)) {
             continue;
         }
-        for m in log.read_topic::<CoarseReadingMsg>(kind.topic(), None)? {
+        for m in log.read_topic::<CoarseReadingMsg>(topics::coarse(kind), None)? {
             let r = &m.message;
             // A reading that says it is valid must hold finite angles.
             let valid = r.valid

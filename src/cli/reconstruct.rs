@@ -34,9 +34,9 @@ use crate::io::writer::{Channel, WriterOptions};
 use crate::io::{LogFile, LogWriter, Provenance};
 use crate::model::attitude::Attitude;
 use crate::model::gyro::{GyroBox, GyroGeometry, MisalignmentAngles, RotationAngles};
+use crate::model::sensor::camera0_from_camera1;
 use crate::model::time::{SENSOR_RATE_HZ, Timestamp};
 use crate::model::units::arcsec_to_rad;
-use crate::sim::star_camera::camera0_from_camera1;
 
 /// Which cameras' solutions to use.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, clap::ValueEnum)]

@@ -1,6 +1,8 @@
 //! The channel catalogue's topic names. `docs/channels.md` is the reference; these
 //! constants follow it (a test checks that every topic here is listed there).
 
+use crate::model::sensor::CoarseSensorKind;
+
 /// True attitude of the star-camera frame at every gyro sample (simulations only).
 pub const TRUTH_ATTITUDE: &str = "/truth/attitude";
 /// True pointing in the observer's horizontal frame (simulations only).
@@ -39,6 +41,17 @@ pub const COARSE_CLINOMETER: &str = "/coarse/clinometer";
 pub const COARSE_DGPS: &str = "/coarse/dgps";
 /// Elevation encoder.
 pub const COARSE_ELEVATION_ENCODER: &str = "/coarse/elevation_encoder";
+
+/// A coarse sensor's topic, `/coarse/<name>`.
+pub fn coarse(kind: CoarseSensorKind) -> &'static str {
+    match kind {
+        CoarseSensorKind::Magnetometer => COARSE_MAGNETOMETER,
+        CoarseSensorKind::SunSensor => COARSE_SUN_SENSOR,
+        CoarseSensorKind::Clinometer => COARSE_CLINOMETER,
+        CoarseSensorKind::Dgps => COARSE_DGPS,
+        CoarseSensorKind::ElevationEncoder => COARSE_ELEVATION_ENCODER,
+    }
+}
 
 /// The gyro topic of a box (`'A'` or `'B'`).
 pub fn gyro(gyro_box: GyroBoxId) -> &'static str {

@@ -18,10 +18,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
 use crate::io::topics::GyroBoxId;
+use crate::model::astro::Observer;
 use crate::model::gyro::{GyroBox, GyroGeometry, MisalignmentAngles, RotationAngles};
+use crate::model::sensor::CoarseSensorKind;
 use crate::model::units::{arcsec_to_rad, deg_to_rad};
-use crate::sim::astro::Observer;
-use crate::sim::coarse::CoarseSensorKind;
 use crate::validate::config_error;
 
 pub use crate::realtime::settings::{Preflight, SensorSettings, Settings};

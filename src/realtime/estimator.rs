@@ -25,7 +25,10 @@
 use nalgebra::Vector3;
 
 use crate::error::{Error, Result};
+use crate::model::astro::Observer;
 use crate::model::gyro::GyroInverse;
+use crate::model::sensor::camera0_from_camera1;
+use crate::model::sensor::{CoarseReading, CoarseSensorKind};
 use crate::model::time::Timestamp;
 use crate::model::units::wrap_pi;
 use crate::realtime::channel::{Angle, Channel, OffsetFilter, UpdateOutcome};
@@ -38,9 +41,6 @@ use crate::realtime::odometer::{Odometer, OdometerReading};
 pub use crate::realtime::sensor::{
     ChannelView, Counters, Estimate, Horizontal, SensorId, SensorSet, StarCameraFix,
 };
-use crate::sim::astro::Observer;
-use crate::sim::coarse::{CoarseReading, CoarseSensorKind};
-use crate::sim::star_camera::camera0_from_camera1;
 
 /// Below this cos(el) the azimuth rate is taken at this value (the zenith).
 const MIN_COS_EL: f64 = 1e-3;
@@ -739,9 +739,9 @@ impl RealtimeEstimator {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::astro::{HorizontalPointing, attitude_from_horizontal};
     use crate::model::attitude::Attitude;
     use crate::model::units::{arcsec_to_rad, deg_to_rad, rad_to_deg};
-    use crate::sim::astro::{HorizontalPointing, attitude_from_horizontal};
 
     fn t(s: f64) -> Timestamp {
         Timestamp::parse_utc("2012-12-29T18:00:00Z")

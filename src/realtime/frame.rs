@@ -1,7 +1,7 @@
 //! Where the gondola is and how its horizontal frame sits on the sky: the GPS position
 //! (carried on by dead reckoning when the GPS drops out), and the rotation that moves a
 //! horizontal pointing to equatorial (J2000) with that position and the time, by
-//! [`crate::sim::astro`].
+//! [`crate::model::astro`].
 //!
 //! The rotation `equatorial_from_horizontal = P(t)·Rz(LST)·Rz(90°)·Rx(90° − φ)` is
 //! recomputed every `frame_refresh_s`; in between only the Earth turns, about the pole
@@ -14,9 +14,9 @@ use std::f64::consts::FRAC_PI_2;
 
 use nalgebra::{Matrix3, Vector3};
 
+use crate::model::astro::{self, HorizontalPointing, Observer};
 use crate::model::time::Timestamp;
 use crate::model::units::{wrap_pi, wrap_two_pi};
-use crate::sim::astro::{self, HorizontalPointing, Observer};
 
 /// The Earth's rotation rate against the stars (GMST per UT second), rad/s.
 pub const SIDEREAL_RATE_RAD_S: f64 = 7.292_115_855_3e-5;
@@ -291,9 +291,9 @@ pub fn horizontal_of(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::astro::attitude_from_horizontal;
     use crate::model::attitude::boresight_separation_rad;
     use crate::model::units::{deg_to_rad, rad_to_arcsec};
-    use crate::sim::astro::attitude_from_horizontal;
 
     fn launch() -> Timestamp {
         Timestamp::parse_utc("2012-12-29T18:00:00Z").expect("time")

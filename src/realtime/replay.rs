@@ -3,10 +3,10 @@
 //! coarse reading logged up to it and every star-camera solution *published* up to it,
 //! then the sample itself.
 
+use crate::model::astro::Observer;
+use crate::model::sensor::{CoarseReading, CoarseSensorKind};
 use crate::model::time::Timestamp;
 use crate::realtime::estimator::{RealtimeEstimator, StarCameraFix};
-use crate::sim::astro::Observer;
-use crate::sim::coarse::{CoarseReading, CoarseSensorKind};
 
 /// Everything the estimator reads, each list in time order (solutions by publish time).
 #[derive(Clone, Debug, Default, PartialEq)]

@@ -3,10 +3,10 @@
 //! and each sensor stream's angle as seen from outside).
 
 use crate::model::attitude::Attitude;
+use crate::model::sensor::CoarseSensorKind;
 use crate::model::time::Timestamp;
 use crate::realtime::channel::Angle;
 use crate::realtime::frame::{Equatorial, GpsStatus};
-use crate::sim::coarse::CoarseSensorKind;
 
 /// The sensors of the real-time estimate.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]

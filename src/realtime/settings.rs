@@ -4,10 +4,10 @@
 use std::collections::BTreeMap;
 
 use crate::error::Result;
+use crate::model::astro::Observer;
 use crate::model::gyro::GyroBox;
+use crate::model::sensor::CoarseSensorKind;
 use crate::realtime::config::RealtimeConfig;
-use crate::sim::astro::Observer;
-use crate::sim::coarse::CoarseSensorKind;
 
 /// What a log says was known before flight (its `instrument` record), for
 /// [`RealtimeConfig::settings`]. Every part is optional.

@@ -27,7 +27,7 @@ use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 
 use crate::Error;
-use crate::io::topics;
+use crate::model::sensor::{CoarseReading, CoarseSensorKind};
 use crate::model::units::{deg_to_rad, wrap_pi, wrap_two_pi};
 
 /// The true pointing in the observer's horizontal frame, as the orchestration supplies it.
@@ -47,81 +47,6 @@ pub struct HorizontalTruth {
     /// raising the boresight (pendulation; 0 if not simulated). The encoder reads
     /// `el − pitch`; so does the clinometer, to its `pendulation_coupling`.
     pub gondola_pitch_rad: f64,
-}
-
-/// One coarse reading (the domain form of `CoarseReadingMsg`).
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct CoarseReading {
-    /// Azimuth as the sensor reads it, in [0, 2π), if it reads azimuth and is valid.
-    pub az_rad: Option<f64>,
-    /// Elevation as the sensor reads it, if it reads elevation and is valid.
-    pub el_rad: Option<f64>,
-    /// Whether the reading is usable.
-    pub valid: bool,
-}
-
-impl CoarseReading {
-    /// The reading of a sensor out of coverage or dropped out.
-    pub const INVALID: CoarseReading = CoarseReading {
-        az_rad: None,
-        el_rad: None,
-        valid: false,
-    };
-}
-
-/// The five coarse sensors.
-#[derive(Copy, Clone, Debug, PartialEq, Eq, Hash)]
-pub enum CoarseSensorKind {
-    Magnetometer,
-    SunSensor,
-    Clinometer,
-    Dgps,
-    ElevationEncoder,
-}
-
-impl CoarseSensorKind {
-    /// All five, in the order of their stream numbers.
-    pub const ALL: [CoarseSensorKind; 5] = [
-        CoarseSensorKind::Magnetometer,
-        CoarseSensorKind::SunSensor,
-        CoarseSensorKind::Clinometer,
-        CoarseSensorKind::Dgps,
-        CoarseSensorKind::ElevationEncoder,
-    ];
-
-    /// The topic's last part and config key: `magnetometer`, `sun_sensor`, `clinometer`,
-    /// `dgps`, `elevation_encoder`.
-    pub fn name(self) -> &'static str {
-        match self {
-            CoarseSensorKind::Magnetometer => "magnetometer",
-            CoarseSensorKind::SunSensor => "sun_sensor",
-            CoarseSensorKind::Clinometer => "clinometer",
-            CoarseSensorKind::Dgps => "dgps",
-            CoarseSensorKind::ElevationEncoder => "elevation_encoder",
-        }
-    }
-
-    /// The sensor's topic, `/coarse/<name>`.
-    pub fn topic(self) -> &'static str {
-        match self {
-            CoarseSensorKind::Magnetometer => topics::COARSE_MAGNETOMETER,
-            CoarseSensorKind::SunSensor => topics::COARSE_SUN_SENSOR,
-            CoarseSensorKind::Clinometer => topics::COARSE_CLINOMETER,
-            CoarseSensorKind::Dgps => topics::COARSE_DGPS,
-            CoarseSensorKind::ElevationEncoder => topics::COARSE_ELEVATION_ENCODER,
-        }
-    }
-
-    /// The number of its random stream, `Stream::Coarse(index)`.
-    pub fn index(self) -> u8 {
-        match self {
-            CoarseSensorKind::Magnetometer => 0,
-            CoarseSensorKind::SunSensor => 1,
-            CoarseSensorKind::Clinometer => 2,
-            CoarseSensorKind::Dgps => 3,
-            CoarseSensorKind::ElevationEncoder => 4,
-        }
-    }
 }
 
 /// The magnetometer: azimuth, noisy, with a slowly varying systematic (local fields,
@@ -1016,7 +941,7 @@ mod tests {
             );
             assert_eq!(a, run(&config, kind, 100.0, 6, sunny), "{}", kind.name());
             assert_ne!(a, run(&config, kind, 100.0, 7, sunny), "{}", kind.name());
-            assert!(kind.topic().ends_with(kind.name()));
+            assert!(crate::io::topics::coarse(kind).ends_with(kind.name()));
         }
         let config = CoarseConfig::default();
         let sensor = CoarseSensor::new(CoarseSensorKind::Magnetometer, &config).expect("valid");

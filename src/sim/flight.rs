@@ -18,13 +18,15 @@ use rand_distr::{Distribution, Normal};
 use crate::error::{Error, Result};
 use crate::io::metadata::{Record, format_array, format_f64, gyro_box_key, star_camera_key};
 use crate::io::topics::GyroBoxId;
+use crate::model::astro::{self, HorizontalPointing, Observer};
 use crate::model::attitude::Attitude;
 use crate::model::gyro::{GyroGeometry, MisalignmentAngles, RotationAngles};
 use crate::model::kinematics::log_so3;
+use crate::model::sensor::CoarseReading;
+use crate::model::sensor::camera0_from_camera1;
 use crate::model::time::{SENSOR_RATE_HZ, SampleClock, Timestamp};
 use crate::model::units::{arcsec_to_rad, deg_to_rad};
-use crate::sim::astro::{self, HorizontalPointing, Observer};
-use crate::sim::coarse::{CoarseReading, CoarseSensor, HorizontalTruth};
+use crate::sim::coarse::{CoarseSensor, HorizontalTruth};
 use crate::sim::config::{GyroBoxConfig, SimConfig, WhiteNoiseLevel};
 use crate::sim::gps::GpsTrack;
 use crate::sim::motion::ParentMotion;
@@ -33,8 +35,7 @@ use crate::sim::readout::{BoxcarReadout, ReadoutClock, mean_lag_s};
 use crate::sim::recorded::{RecordedAttitude, ReplayedTriggers};
 use crate::sim::rng::{SimRng, Stream, stream_rng};
 use crate::sim::star_camera::{
-    CameraAlignment, ImageOutcome, Solution, StarCameraModel, TriggerRule, camera0_from_camera1,
-    sky_speed_rad_s,
+    CameraAlignment, ImageOutcome, Solution, StarCameraModel, TriggerRule, sky_speed_rad_s,
 };
 
 /// Where the generator's messages go (the CLI writes them to MCAP; tests may collect).

@@ -6,17 +6,17 @@
 //! westward drift plus a few seeded sinusoids), so it is smooth, deterministic and
 //! evaluable at any time in any order. The ascent is left out: the simulation starts at
 //! float, over McMurdo. [`GpsTrack::observer_at`] gives the observer that
-//! [`super::astro`] converts the horizontal pointing with.
+//! [`crate::model::astro`] converts the horizontal pointing with.
 
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
-use super::astro::Observer;
 use super::motion::{
     Sinusoid, random_period_s, random_phase_rad, require, require_in, require_positive,
 };
 use crate::Result;
+use crate::model::astro::Observer;
 use crate::model::time::Timestamp;
 use crate::model::units::{deg_to_rad, wrap_pi};
 

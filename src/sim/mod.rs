@@ -2,7 +2,6 @@
 //! every random stream is derived from `(seed, task)`, so output does not depend on the
 //! thread count.
 
-pub mod astro;
 pub mod coarse;
 pub mod config;
 pub mod flight;

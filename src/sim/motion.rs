@@ -1,6 +1,6 @@
 //! Parent pointing in the horizontal frame (paper §5, "Simulated Parent Pointing"; §6,
 //! fig. 4): the gondola's azimuth, elevation and roll as smooth functions of the time
-//! since the flight start. [`super::astro`] turns them into the attitude with the
+//! since the flight start. [`crate::model::astro`] turns them into the attitude with the
 //! observer of [`super::gps`] (or [`GroundConfig::observer`]) and the time.
 //!
 //! Three motions:
@@ -23,8 +23,8 @@ use rand::{Rng, RngExt};
 use serde::{Deserialize, Serialize};
 use std::f64::consts::{PI, TAU};
 
-use super::astro::{HorizontalPointing, Observer};
 use super::gps::{MCMURDO_LAT_DEG, MCMURDO_LON_DEG};
+use crate::model::astro::{HorizontalPointing, Observer};
 use crate::model::units::{arcsec_to_rad, deg_to_rad, wrap_pi, wrap_two_pi};
 use crate::{Error, Result};
 
@@ -761,9 +761,9 @@ pub fn az_turnarounds_s(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::astro::equatorial_from_camera_horizontal;
     use crate::model::kinematics::body_rate_between;
     use crate::model::units::{rad_to_arcmin, rad_to_arcsec, rad_to_deg};
-    use crate::sim::astro::equatorial_from_camera_horizontal;
     use crate::sim::gps::{GpsTrack, GpsTrackConfig, LD_FLIGHT_START};
     use crate::sim::rng::{Stream, stream_rng};
 

@@ -23,14 +23,14 @@
 //! - **Publish time**: mid-exposure + exposure/2 (the image must be read out) + a
 //!   log-normal solve latency of the configured mean and σ.
 
-use nalgebra::{Rotation3, Vector3};
+use nalgebra::Vector3;
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
 use std::f64::consts::TAU;
 
 use crate::Error;
-use crate::model::attitude::{Attitude, rot_x, rot_y, rot_z};
+use crate::model::attitude::Attitude;
 use crate::model::kinematics::exp_so3;
 use crate::model::time::Timestamp;
 use crate::model::units::{arcmin_to_rad, arcsec_to_rad, deg_to_rad};
@@ -512,28 +512,13 @@ impl CameraAlignmentConfig {
     }
 }
 
-/// `camera0_from_camera1 = Rz(r3)·Ry(r2)·Rx(r1)` of `star_camera.1.alignment_rad`
-/// `[r1, r2, r3]` (R's convention, conventions.md §2): it maps camera-1 vectors into
-/// camera 0's frame.
-pub fn camera0_from_camera1(alignment_rad: [f64; 3]) -> Rotation3<f64> {
-    let [r1, r2, r3] = alignment_rad;
-    rot_z(r3) * rot_y(r2) * rot_x(r1)
-}
-
-/// Camera 1's attitude from camera 0's:
-/// `equatorial_from_camera1 = equatorial_from_camera0 · camera0_from_camera1`.
-pub fn camera1_attitude(camera0: &Attitude, alignment_rad: [f64; 3]) -> Attitude {
-    Attitude::from_equatorial_from_camera(
-        &(camera0.equatorial_from_camera() * camera0_from_camera1(alignment_rad)),
-    )
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::model::attitude::sky_difference;
     use crate::model::gyro::{RotationAngles, camera_from_box};
     use crate::model::kinematics::log_so3;
+    use crate::model::sensor::{camera0_from_camera1, camera1_attitude};
     use crate::model::units::{rad_to_arcmin, rad_to_arcsec};
     use crate::sim::rng::{Stream, stream_rng};
     use approx::assert_relative_eq;

@@ -1,6 +1,6 @@
-//! Astronomy for the simulator: sidereal time, precession, the local horizontal frame,
-//! the conversion of a horizontal pointing (az, el, roll) into the attitude
-//! `equatorial_from_camera`, and a low-precision Sun.
+//! Astronomy, shared by the simulator and the real-time estimate: sidereal time,
+//! precession, the local horizontal frame, the conversion of a horizontal pointing (az,
+//! el, roll) into the attitude `equatorial_from_camera`, and a low-precision Sun.
 //!
 //! The chain, for an observer at geodetic latitude φ and east longitude λ:
 //!
