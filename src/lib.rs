@@ -24,6 +24,7 @@ pub mod eval;
 pub mod filter;
 pub mod io;
 pub mod model;
+pub mod pipeline;
 pub mod realtime;
 pub mod sim;
 pub mod validate;

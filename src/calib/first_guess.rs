@@ -20,7 +20,7 @@ use nalgebra::{DMatrix, DVector, Matrix3, Rotation3, UnitQuaternion, Vector3};
 
 use super::sensitivity::Run;
 use crate::filter::pass::{lagged_reading, seconds_between};
-use crate::filter::{CameraFix, GyroSample};
+use crate::filter::{GyroSample, StarCameraSolution};
 use crate::model::kinematics::{exp_so3, log_so3, skew};
 
 /// The step for the bias differences, rad/s (a secant over the biases that occur).
@@ -57,7 +57,7 @@ pub struct FirstGuess {
 /// (`O·diag(1/k)`) and the lag, steps split at the solutions as the filter splits them.
 pub fn rotation_pairs(
     gyro: &[GyroSample],
-    fixes: &[CameraFix],
+    fixes: &[StarCameraSolution],
     runs: &[Run],
     box_from_gyro_scaled: &Matrix3<f64>,
     lag_ns: i64,
@@ -287,8 +287,9 @@ mod tests {
                 0.025 * (0.023 * time_s + 1.0).sin(),
             );
             if k % 2000 == 0 {
-                fixes.push(CameraFix {
+                fixes.push(StarCameraSolution {
                     t,
+                    publish_time: t,
                     camera: 0,
                     attitude: Attitude::from_equatorial_from_camera(&attitude),
                     sigma_ra_rad: 1e-5,

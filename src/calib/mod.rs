@@ -28,6 +28,7 @@ pub mod fit;
 pub mod lm;
 pub mod params;
 pub mod problem;
+pub mod report;
 pub mod sensitivity;
 pub mod uncertainty;
 
@@ -40,3 +41,4 @@ pub use fit::{Calibration, MotionAxis, calibrate, orientation_error};
 pub use lm::Termination;
 pub use params::{BoxParams, Param};
 pub use problem::{NoiseModel, Window};
+pub use report::CalibrationReport;

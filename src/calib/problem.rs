@@ -20,7 +20,9 @@ use super::sensitivity::{Row, Run, SensitivityContext, runs};
 use crate::filter::inputs::{validate_fix, validate_gyro, validate_model};
 use crate::filter::pass::lagged_reading;
 use crate::filter::ukf::StepModel;
-use crate::filter::{BiasModel, CameraFix, FilterConfig, FilterError, GyroModel, GyroSample, Pass};
+use crate::filter::{
+    BiasModel, FilterConfig, FilterError, GyroModel, GyroSample, Pass, StarCameraSolution,
+};
 
 /// One stretch of the flight: its gyro samples and the solutions within it.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -28,7 +30,7 @@ pub struct Window {
     /// Gyro samples, strictly increasing in time.
     pub gyro: Vec<GyroSample>,
     /// Star-camera solutions (any order), in camera 0's frame.
-    pub fixes: Vec<CameraFix>,
+    pub fixes: Vec<StarCameraSolution>,
 }
 
 /// What the fit does not vary: the noise model the filter runs with.
@@ -55,7 +57,7 @@ pub struct Evaluation {
 
 struct Prepared<'a> {
     gyro: &'a [GyroSample],
-    fixes: Vec<CameraFix>,
+    fixes: Vec<StarCameraSolution>,
     runs: Vec<Run>,
 }
 
@@ -132,7 +134,7 @@ impl<'a> Problem<'a> {
     }
 
     /// The windows' gyro samples, sorted solutions and runs.
-    pub fn windows(&self) -> impl Iterator<Item = (&[GyroSample], &[CameraFix], &[Run])> {
+    pub fn windows(&self) -> impl Iterator<Item = (&[GyroSample], &[StarCameraSolution], &[Run])> {
         self.windows
             .iter()
             .map(|w| (w.gyro, w.fixes.as_slice(), w.runs.as_slice()))

@@ -32,7 +32,7 @@ use nalgebra::{Matrix3, SMatrix, Vector3};
 use super::params::ALL_PARAMS;
 use crate::filter::pass::{lagged_reading, seconds_between};
 use crate::filter::ukf::{DEC, RA, ROLL, StepModel, UkfState};
-use crate::filter::{CameraFix, FilterError, GyroSample, Pass};
+use crate::filter::{FilterError, GyroSample, Pass, StarCameraSolution};
 use crate::model::time::Timestamp;
 use crate::model::units::wrap_pi;
 
@@ -68,7 +68,7 @@ pub struct Run {
 
 /// Cuts the gyro samples at steps longer than `hard_gap_limit_s`, as
 /// [`crate::filter::reconstruct()`] does, with the solutions inside each run.
-pub fn runs(gyro: &[GyroSample], fixes: &[CameraFix], hard_gap_limit_s: f64) -> Vec<Run> {
+pub fn runs(gyro: &[GyroSample], fixes: &[StarCameraSolution], hard_gap_limit_s: f64) -> Vec<Run> {
     let mut out = Vec::new();
     let mut start = 0;
     while start < gyro.len() {
@@ -94,7 +94,7 @@ pub struct SensitivityContext<'a> {
     /// The gyro samples, strictly increasing in time.
     pub gyro: &'a [GyroSample],
     /// The solutions, sorted by time (and camera), validated.
-    pub fixes: &'a [CameraFix],
+    pub fixes: &'a [StarCameraSolution],
     /// The prediction model at the current parameters.
     pub step_model: StepModel,
     /// The bias σ a pass starts with.

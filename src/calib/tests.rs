@@ -11,7 +11,9 @@ use rand_distr::StandardNormal;
 use super::params::{ALL_PARAMS, BoxParams, Param};
 use super::problem::{NoiseModel, Problem, Window};
 use super::{CalibConfig, calibrate, orientation_error};
-use crate::filter::{BiasModel, CameraFix, FilterConfig, FilterInputs, GyroModel, GyroSample};
+use crate::filter::{
+    BiasModel, FilterConfig, FilterInputs, GyroModel, GyroSample, StarCameraSolution,
+};
 use crate::model::attitude::Attitude;
 use crate::model::gyro::GyroBox;
 use crate::model::kinematics::{body_rate_between, exp_so3, propagate_rotation};
@@ -47,7 +49,7 @@ fn rate_rad_s(motion: Motion, t_s: f64) -> Vector3<f64> {
 
 struct Flight {
     gyro: Vec<GyroSample>,
-    fixes: Vec<CameraFix>,
+    fixes: Vec<StarCameraSolution>,
     truth: BoxParams,
     rates: Vec<Vector3<f64>>,
     noise: NoiseModel,
@@ -126,8 +128,9 @@ fn fly_with(
         let sigma_rad = arcsec_to_rad(1.5);
         let sigma_ra_rad = sigma_rad / at.dec_rad.cos();
         let sigma_roll_rad = arcsec_to_rad(48.0);
-        fixes.push(CameraFix {
+        fixes.push(StarCameraSolution {
             t,
+            publish_time: t,
             camera: 0,
             attitude: Attitude::new(
                 at.ra_rad + sigma_ra_rad * fix_normal(),

@@ -23,6 +23,7 @@ use crate::eval::report::{Report, ReportContext};
 use crate::eval::star_camera::{CurveOptions, ResidualSample, combined_variance_rad2};
 use crate::eval::theory::appendix_a_rms_rad;
 use crate::eval::throws::ThrowSelection;
+use crate::io::convert;
 use crate::io::instrument::Instrument;
 use crate::io::messages::{
     AttitudeEstimateMsg, AttitudeMsg, EvaluationDifferenceMsg, EvaluationThrowMsg, GyroBiasMsg,
@@ -365,18 +366,13 @@ fn read_solutions(
                     .map(|&a| camera_from_box(&RotationAngles::from_array(a))),
             };
             for s in log.read_topic::<StarCameraSolutionMsg>(&topic, None)? {
-                let m = &s.message;
-                let own = Attitude::new(m.ra_rad, m.dec_rad, m.roll_rad);
+                let own = convert::star_camera_solution(log.path(), &topic, camera, &s)?;
                 out.push(SolutionPoint {
-                    time: s.log_time,
+                    time: own.t,
                     camera,
-                    attitude: camera0_from_camera.map(|c| {
-                        Attitude::from_equatorial_from_camera(
-                            &(own.equatorial_from_camera() * c.inverse()),
-                        )
-                    }),
-                    sigma_sky_rad: [m.sigma_dec_rad, m.sigma_ra_rad * m.dec_rad.cos()],
-                    sigma_roll_rad: m.sigma_roll_rad,
+                    attitude: camera0_from_camera.map(|c| own.in_camera0_frame(&c).attitude),
+                    sigma_sky_rad: own.sigma_sky_rad(),
+                    sigma_roll_rad: own.sigma_roll_rad,
                 });
             }
             sources.push(format!("{} {topic}", file_name(log.path())));

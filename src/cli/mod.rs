@@ -3,7 +3,11 @@
 
 use clap::{Parser, Subcommand};
 
+use std::path::PathBuf;
+
 use crate::error::Result;
+use crate::io::topics::GyroBoxId;
+use crate::pipeline::{CameraChoice, ReconstructConfig};
 
 pub mod allan;
 pub mod calibrate;
@@ -11,7 +15,6 @@ pub mod demo;
 pub mod evaluate;
 pub mod example;
 pub mod info;
-pub mod progress;
 pub mod realtime;
 pub mod reconstruct;
 pub mod simulate;
@@ -46,15 +49,48 @@ pub enum Command {
     Example(example::Args),
 }
 
-/// The worker pool of a command's `--threads` (`None`: all cores). Output never depends on it.
-pub fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
-    rayon::ThreadPoolBuilder::new()
-        .num_threads(threads.unwrap_or(0))
-        .build()
-        .map_err(|e| crate::Error::Config {
-            field: "--threads".into(),
-            reason: e.to_string(),
-        })
+/// The arguments `reconstruct` and `calibrate` share: which flight, config, box and
+/// cameras, how many threads, and JSON output.
+#[derive(Debug, clap::Args)]
+pub struct FlightArgs {
+    /// The flight log.
+    pub flight: PathBuf,
+    /// A JSON reconstruction config (`ReconstructConfig`; a `calibrate` result works too;
+    /// its `calibrate` section sets the fit).
+    #[arg(long)]
+    pub config: Option<PathBuf>,
+    /// Gyro box.
+    #[arg(long, default_value = "A")]
+    pub gyro_box: GyroBoxId,
+    /// Star camera(s): 0, 1 or both.
+    #[arg(long, default_value = "0")]
+    pub camera: CameraChoice,
+    /// Worker threads (default: all cores). The output does not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl FlightArgs {
+    /// The config file's contents, or the defaults.
+    pub fn config(&self) -> Result<ReconstructConfig> {
+        match &self.config {
+            Some(path) => ReconstructConfig::from_file(path),
+            None => Ok(ReconstructConfig::default()),
+        }
+    }
+}
+
+/// Prints `value` as pretty JSON on stdout; a value that cannot be printed is an error.
+pub fn print_json<T: serde::Serialize>(value: &T) -> Result<()> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| crate::Error::Config {
+        field: "--json".into(),
+        reason: format!("the result could not be written as JSON: {e}"),
+    })?;
+    println!("{text}");
+    Ok(())
 }
 
 /// Runs one parsed command line.

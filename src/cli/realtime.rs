@@ -17,8 +17,8 @@
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use crate::cli::progress::Progress;
 use crate::error::{Error, Result};
+use crate::io::convert;
 use crate::io::instrument::Instrument;
 use crate::io::messages::{
     AttitudeMsg, CoarseReadingMsg, GpsPositionMsg, GyroRatesMsg, HorizontalAttitudeMsg,
@@ -27,15 +27,15 @@ use crate::io::messages::{
 use crate::io::metadata::{self, Record, RecordReader, format_array, format_f64};
 use crate::io::topics;
 use crate::io::writer::Channel;
-use crate::io::{LogFile, LogWriter, Provenance, Stamped};
+use crate::io::{LogFile, LogWriter, Provenance};
 use crate::model::astro::Observer;
-use crate::model::attitude::Attitude;
 use crate::model::sensor::{CoarseReading, CoarseSensorKind};
 use crate::model::time::Timestamp;
 use crate::model::units::{rad_to_arcsec, rad_to_deg};
+use crate::pipeline::progress::Progress;
 use crate::realtime::channel::Angle;
 use crate::realtime::config::{Preflight, RealtimeConfig};
-use crate::realtime::estimator::{RealtimeEstimator, SensorId, StarCameraFix};
+use crate::realtime::estimator::{RealtimeEstimator, SensorId};
 use crate::realtime::frame::GpsStatus;
 use crate::realtime::replay::{FlightInputs, replay};
 use crate::realtime::report::{Evaluator, Reference, render_text};
@@ -325,48 +325,16 @@ pub fn load_inputs(log: &LogFile, config: &RealtimeConfig) -> Result<FlightInput
             continue;
         }
         for m in log.read_topic::<StarCameraSolutionMsg>(&topic, None)? {
-            inputs.star.push(star_fix(log, &topic, camera, &m)?);
+            inputs.star.push(convert::star_camera_solution(
+                log.path(),
+                &topic,
+                camera,
+                &m,
+            )?);
         }
     }
     inputs.sort();
     Ok(inputs)
-}
-
-/// A solution message as the estimator's fix, its values checked.
-fn star_fix(
-    log: &LogFile,
-    topic: &str,
-    camera: u32,
-    m: &Stamped<StarCameraSolutionMsg>,
-) -> Result<StarCameraFix> {
-    let s = &m.message;
-    let t = m.log_time;
-    let ra = finite(log, topic, t, "ra_rad", s.ra_rad)?;
-    let dec = finite(log, topic, t, "dec_rad", s.dec_rad)?;
-    let roll = finite(log, topic, t, "roll_rad", s.roll_rad)?;
-    let mut sigma = [0.0; 3];
-    for (i, (name, v)) in [
-        ("sigma_ra_rad", s.sigma_ra_rad),
-        ("sigma_dec_rad", s.sigma_dec_rad),
-        ("sigma_roll_rad", s.sigma_roll_rad),
-    ]
-    .into_iter()
-    .enumerate()
-    {
-        if !(v.is_finite() && v >= 0.0) {
-            return Err(invalid(log, topic, t, name, "must be finite and ≥ 0"));
-        }
-        sigma[i] = v;
-    }
-    Ok(StarCameraFix {
-        log_time: t,
-        publish_time: m.publish_time.max(t),
-        camera,
-        attitude: Attitude::new(ra, dec, roll),
-        sigma_ra_rad: sigma[0],
-        sigma_dec_rad: sigma[1],
-        sigma_roll_rad: sigma[2],
-    })
 }
 
 /// The truth of a simulated flight as the report's reference.

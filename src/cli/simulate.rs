@@ -7,7 +7,6 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::cli::progress::Progress;
 use crate::error::{Error, Result};
 use crate::io::messages::{
     AttitudeMsg, CoarseReadingMsg, FoxgloveQuaternion, FoxgloveVector3, FrameTransformMsg,
@@ -23,6 +22,7 @@ use crate::model::attitude::Attitude;
 use crate::model::sensor::CoarseReading;
 use crate::model::time::Timestamp;
 use crate::model::units::rad_to_deg;
+use crate::pipeline::progress::Progress;
 use crate::sim::config::{DEFAULT_PRESET, SimConfig, parse_duration_s};
 use crate::sim::flight::{FlightSink, SimInputs, simulate};
 use crate::sim::recorded::{RecordedAttitude, ReplayedTriggers};

@@ -4,36 +4,8 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::error::FilterError;
-use crate::model::attitude::Attitude;
-use crate::model::time::Timestamp;
 
-/// One gyro-box reading as logged: the three raw gyro rates (gyro axes, gains and bias
-/// not removed) over `[t, t_next)` *as read out*, i.e. before the readout lag is removed
-/// (conventions §2, "Sample time").
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct GyroSample {
-    /// Log time of the sample.
-    pub t: Timestamp,
-    /// The readings `g` of gyros 1, 2, 3.
-    pub rate_rad_s: Vector3<f64>,
-}
-
-/// One star-camera solution, already in the camera-0 frame.
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct CameraFix {
-    /// Mid-exposure time.
-    pub t: Timestamp,
-    /// Which camera solved it (reported back in the residuals).
-    pub camera: u32,
-    /// The solved attitude of camera 0.
-    pub attitude: Attitude,
-    /// σ of ra itself (not multiplied by cos dec).
-    pub sigma_ra_rad: f64,
-    /// σ of dec.
-    pub sigma_dec_rad: f64,
-    /// σ of roll.
-    pub sigma_roll_rad: f64,
-}
+pub use crate::model::sensor::{GyroSample, StarCameraSolution};
 
 /// How the gyro biases behave, from the instrument record.
 #[derive(Copy, Clone, Debug, PartialEq)]
@@ -67,7 +39,7 @@ pub struct FilterInputs<'a> {
     /// The gyro samples of one box, in strictly increasing time.
     pub gyro: &'a [GyroSample],
     /// The star-camera solutions, in any order (the filter sorts them by time).
-    pub fixes: &'a [CameraFix],
+    pub fixes: &'a [StarCameraSolution],
     /// The gyro model.
     pub model: &'a GyroModel,
 }
@@ -76,7 +48,7 @@ const SIGMA_REASON: &str = "a σ must be finite and positive";
 
 /// Refuses a solution whose angles are not finite or whose σ's are not finite and > 0,
 /// naming its time and the field.
-pub fn validate_fix(fix: &CameraFix) -> Result<(), FilterError> {
+pub fn validate_fix(fix: &StarCameraSolution) -> Result<(), FilterError> {
     let angles = [
         ("ra_rad", fix.attitude.ra_rad),
         ("dec_rad", fix.attitude.dec_rad),

@@ -10,7 +10,9 @@
 //! - [`pass`]: the forward and backward passes over a run, and why no solution is counted
 //!   twice;
 //! - [`combine`]: the inverse-covariance average;
-//! - [`reconstruct`](mod@reconstruct): gaps, runs, residuals, sequential and segment-parallel.
+//! - [`reconstruct`](mod@reconstruct): gaps, runs, residuals of one span;
+//! - [`segments`](mod@segments): the flight cut into segments filtered in parallel, the
+//!   planner the commands ship.
 //!
 //! The state is Euler angles, singular at dec = ±90°: the filter is not meant for
 //! pointings within a few degrees of a celestial pole (the step falls back to rotation
@@ -37,6 +39,7 @@ pub mod inputs;
 pub mod output;
 pub mod pass;
 pub mod reconstruct;
+pub mod segments;
 pub mod sigma_points;
 pub mod step;
 pub mod ukf;
@@ -46,8 +49,9 @@ mod tests;
 
 pub use config::{Combination, FilterConfig};
 pub use error::FilterError;
-pub use inputs::{BiasModel, CameraFix, FilterInputs, GyroModel, GyroSample};
+pub use inputs::{BiasModel, FilterInputs, GyroModel, GyroSample, StarCameraSolution};
 pub use output::{
     BiasEstimate, Estimate, Gap, Pass, Reconstruction, Rejection, Residual, SkyInnovation, Stats,
 };
-pub use reconstruct::{dead_reckon, reconstruct, reconstruct_segmented};
+pub use reconstruct::{dead_reckon, reconstruct};
+pub use segments::{Segment, core_of, reconstruct_segment, reconstruct_segmented, segments};

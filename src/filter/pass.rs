@@ -30,7 +30,7 @@ use nalgebra::Vector3;
 use super::combine::{combine_packed, lower_index, pack_into, packed_len};
 use super::config::{Combination, FilterConfig};
 use super::error::FilterError;
-use super::inputs::{CameraFix, GyroSample};
+use super::inputs::{GyroSample, StarCameraSolution};
 use super::output::{BiasEstimate, Estimate, Pass, Rejection, SkyInnovation};
 use super::ukf::{DEC, RA, ROLL, StepModel, UkfState};
 use crate::model::attitude::Attitude;
@@ -41,7 +41,7 @@ pub struct PassContext<'a> {
     /// All gyro samples of the reconstruction (also those beyond a segment, for the lag).
     pub gyro: &'a [GyroSample],
     /// All solutions, sorted by time.
-    pub fixes: &'a [CameraFix],
+    pub fixes: &'a [StarCameraSolution],
     /// The prediction model.
     pub step_model: StepModel,
     /// The configuration.

@@ -1,5 +1,6 @@
-//! The reconstruction: checks, runs between hard gaps, the passes of each run, residuals;
-//! sequential ([`reconstruct`]) or segment-parallel ([`reconstruct_segmented`]).
+//! The reconstruction of one span of gyro data: checks, runs between hard gaps, the
+//! passes of each run, residuals. The flight is cut into such spans by
+//! [`super::segments`].
 //!
 //! **Gaps.** The step between two gyro samples takes `dt` from their timestamps. A step
 //! longer than `gap_limit_s` is reported and propagated as any other (the reading held,
@@ -32,21 +33,17 @@
 //! refused by both passes with no pass restarting (a mid-flight outlier): neither pass
 //! used them, and a re-run would repeat the run.
 //!
-//! **Segments.** The flight is cut into cores of `segment_length_s` (from the first gyro
-//! sample, never from the thread count); each is filtered with `overlap_s` of data on
-//! either side, whose estimates (and the warm-up of the passes there) are discarded.
-//! Segments are independent, so the result does not depend on how many threads run them.
+//! **Segments** are planned in [`super::segments`].
 
 use std::ops::Range;
 
 use nalgebra::Vector3;
-use rayon::prelude::*;
 
 use super::config::{FilterConfig, MAX_CONSENSUS_RERUNS};
 use super::error::FilterError;
 use super::inputs::{
-    BiasModel, CameraFix, FilterInputs, GyroModel, GyroSample, validate_fix, validate_gyro,
-    validate_model,
+    BiasModel, FilterInputs, GyroModel, GyroSample, StarCameraSolution, validate_fix,
+    validate_gyro, validate_model,
 };
 use super::output::{Gap, Pass, Reconstruction, Rejection, Residual, SkyInnovation, Stats};
 use super::pass::{PassContext, RunOutput, lagged_reading};
@@ -60,7 +57,7 @@ type SpanPlan = (Range<usize>, Range<usize>, (Timestamp, Option<Timestamp>));
 
 /// The checked inputs shared by every span.
 struct Prepared {
-    fixes: Vec<CameraFix>,
+    fixes: Vec<StarCameraSolution>,
     /// Gaps with the index of the sample before them.
     gaps: Vec<(usize, Gap)>,
     runs: usize,
@@ -349,7 +346,6 @@ fn dispatch(
     inputs: &FilterInputs,
     config: &FilterConfig,
     spans: &[SpanPlan],
-    parallel: bool,
 ) -> Result<Reconstruction, FilterError> {
     let prepared = prepare(inputs, config)?;
     let n = match inputs.model.bias_model {
@@ -365,11 +361,7 @@ fn dispatch(
                 run_span::<6>(&ctx, &prepared, span.clone(), keep.clone(), *window)
             }
         };
-    let parts: Vec<Reconstruction> = if parallel {
-        spans.par_iter().map(one).collect::<Result<_, _>>()?
-    } else {
-        spans.iter().map(one).collect::<Result<_, _>>()?
-    };
+    let parts: Vec<Reconstruction> = spans.iter().map(one).collect::<Result<_, _>>()?;
     let mut result = Reconstruction::default();
     let total = |f: fn(&Reconstruction) -> usize| parts.iter().map(f).sum::<usize>();
     result.averaged.reserve(total(|p| p.averaged.len()));
@@ -390,46 +382,7 @@ pub fn reconstruct(
 ) -> Result<Reconstruction, FilterError> {
     let n = inputs.gyro.len();
     let window = (inputs.gyro.first().map_or(Timestamp(0), |g| g.t), None);
-    dispatch(inputs, config, &[(0..n, 0..n, window)], false)
-}
-
-/// [`reconstruct`] cut into segments of `segment_length_s` filtered in parallel, each with
-/// `overlap_s` margins that are then discarded. Agrees with [`reconstruct`] when the
-/// margins are long against the time over which a solution still informs the estimate
-/// (the bias timescale); identical whatever the number of threads.
-pub fn reconstruct_segmented(
-    inputs: &FilterInputs,
-    config: &FilterConfig,
-) -> Result<Reconstruction, FilterError> {
-    config.validate()?;
-    let gyro = inputs.gyro;
-    let Some(first) = gyro.first() else {
-        return reconstruct(inputs, config);
-    };
-    let segment_ns = nanos(config.segment_length_s).max(1);
-    let overlap_ns = nanos(config.overlap_s);
-    let origin_ns = first.t.as_nanos();
-    let first_at_or_after = |t_ns: u64| gyro.partition_point(|g| g.t.as_nanos() < t_ns);
-    let mut spans = Vec::new();
-    let mut core_start = 0;
-    let mut i = 1u64;
-    while core_start < gyro.len() {
-        let core_end_ns = origin_ns.saturating_add(segment_ns.saturating_mul(i));
-        let core_end = first_at_or_after(core_end_ns).max(core_start + 1);
-        let core_start_ns = gyro[core_start].t.as_nanos();
-        let span = first_at_or_after(core_start_ns.saturating_sub(overlap_ns))
-            ..first_at_or_after(core_end_ns.saturating_add(overlap_ns)).max(core_end);
-        let window_end = gyro.get(core_end).map(|g| g.t);
-        let window_start = if core_start == 0 {
-            first.t
-        } else {
-            gyro[core_start].t
-        };
-        spans.push((span, core_start..core_end, (window_start, window_end)));
-        core_start = core_end;
-        i += 1;
-    }
-    dispatch(inputs, config, &spans, true)
+    dispatch(inputs, config, &[(0..n, 0..n, window)])
 }
 
 /// Dead reckoning with the filter's own step: from `start` at the first sample, the

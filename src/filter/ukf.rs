@@ -30,7 +30,7 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use super::config::FilterConfig;
-use super::inputs::{BiasModel, CameraFix, GyroModel};
+use super::inputs::{BiasModel, GyroModel, StarCameraSolution};
 use super::output::SkyInnovation;
 use super::sigma_points::{SigmaWeights, cholesky_lower_into};
 use super::step::{MAX_POINTS, PointBatch, Trig};
@@ -107,7 +107,7 @@ pub struct UkfState<const N: usize> {
 impl<const N: usize> UkfState<N> {
     /// The state a pass starts from at a solution: its angles and σ's, zero bias with σ
     /// `bias_sigma_rad_s`, no correlations.
-    pub fn from_fix(fix: &CameraFix, bias_sigma_rad_s: f64) -> Self {
+    pub fn from_fix(fix: &StarCameraSolution, bias_sigma_rad_s: f64) -> Self {
         let mut x = SVector::<f64, N>::zeros();
         x[DEC] = fix.attitude.dec_rad;
         x[ROLL] = wrap_pi(fix.attitude.roll_rad);
@@ -125,7 +125,7 @@ impl<const N: usize> UkfState<N> {
     /// Restarts at a solution (after repeated gate rejections): the angles and their σ's
     /// from the solution, the bias mean kept, its σ reset to `bias_sigma_rad_s`, no
     /// correlations.
-    pub fn restart_from_fix(&mut self, fix: &CameraFix, bias_sigma_rad_s: f64) {
+    pub fn restart_from_fix(&mut self, fix: &StarCameraSolution, bias_sigma_rad_s: f64) {
         let bias = self.bias();
         *self = Self::from_fix(fix, bias_sigma_rad_s);
         for r in 3..N {
@@ -358,7 +358,7 @@ impl<const N: usize> UkfState<N> {
     /// refuses it, the update. `Err` when S or the updated P is not positive definite.
     pub fn update(
         &mut self,
-        fix: &CameraFix,
+        fix: &StarCameraSolution,
         gate_chi2: Option<f64>,
     ) -> Result<SkyInnovation, NotPositiveDefinite> {
         let nu = Vector3::new(
@@ -746,7 +746,7 @@ mod tests {
                 }
                 if k % 4000 == 0 {
                     for state in [&mut wide, &mut portable, &mut widest] {
-                        let fix = CameraFix {
+                        let fix = StarCameraSolution {
                             attitude: crate::model::attitude::Attitude::new(
                                 state.x[RA] + 1e-5,
                                 state.x[DEC] - 1e-5,
@@ -756,6 +756,7 @@ mod tests {
                             sigma_roll_rad: 1e-4,
                             sigma_ra_rad: 1e-5,
                             t: crate::model::time::Timestamp::from_nanos(0),
+                            publish_time: crate::model::time::Timestamp::from_nanos(0),
                             camera: 0,
                         };
                         state.update(&fix, None).expect("pd");

@@ -1,18 +1,66 @@
-//! What a log says about its instrument: the `instrument` record (what the team knows
-//! before flight), and the same keys in `truth` or `calibration`. Read by key, with
-//! errors that name the file, record and key; every key is optional here, and the
-//! command that needs one says so.
+//! What is known about a gyro box and the star cameras before a reconstruction: the
+//! `instrument` record (what the team knows before flight), the same keys in `truth` or
+//! `calibration`, and a config's `gyro_box.<X>` overrides. One description type serves
+//! all of them ([`GyroBoxDescription`]), read by key from a record or by serde from a
+//! config, and checked by [`GyroBoxDescription::validate`] either way, with errors that
+//! name the file, record or field. Every key is optional here; the command that needs
+//! one says so.
 
 use std::collections::BTreeMap;
+use std::fmt;
 use std::path::Path;
+use std::str::FromStr;
 
-use crate::error::Result;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{Error, Result};
 use crate::io::metadata::{Record, RecordReader, gyro_box_key, star_camera_key};
 use crate::io::topics::GyroBoxId;
 
-/// One gyro box's known parameters.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct GyroBoxInstrument {
+/// How a box's biases are modelled, by name (conventions §4: `none` or `random_walk`).
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum BiasModelKind {
+    /// No bias: the 3-state filter.
+    None,
+    /// A random walk per gyro: the 6-state filter.
+    RandomWalk,
+}
+
+impl BiasModelKind {
+    /// The name in records and configs.
+    pub fn name(self) -> &'static str {
+        match self {
+            BiasModelKind::None => "none",
+            BiasModelKind::RandomWalk => "random_walk",
+        }
+    }
+}
+
+impl fmt::Display for BiasModelKind {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for BiasModelKind {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "none" => Ok(BiasModelKind::None),
+            "random_walk" => Ok(BiasModelKind::RandomWalk),
+            other => Err(format!(
+                "unknown bias model `{other}`: expected `none` or `random_walk`"
+            )),
+        }
+    }
+}
+
+/// One gyro box as known: from a record, or a config's overrides of it.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct GyroBoxDescription {
     /// [θ1, θ2, φ2], rad.
     pub misalignment_rad: Option<[f64; 3]>,
     /// [r1, r2, r3], rad.
@@ -21,40 +69,109 @@ pub struct GyroBoxInstrument {
     pub gains: Option<[f64; 3]>,
     /// The readout lag to remove, s.
     pub readout_lag_s: Option<f64>,
-    /// Per-sample white-noise σ as read out, rad/s.
+    /// Per-sample white-noise σ at 100.16 Hz, as read out, rad/s.
     pub white_noise_rad_s: Option<f64>,
-    /// `none` or the bias model's name.
-    pub bias_model: Option<String>,
+    /// `none` (3-state filter) or `random_walk` (6-state).
+    pub bias_model: Option<BiasModelKind>,
     /// Bias random-walk density, rad/s/√s.
     pub bias_random_walk_rad_s_per_sqrt_s: Option<f64>,
+}
+
+impl GyroBoxDescription {
+    /// Each value given, overridden by `over`'s where it gives one.
+    pub fn overridden_by(&self, over: &GyroBoxDescription) -> GyroBoxDescription {
+        GyroBoxDescription {
+            misalignment_rad: over.misalignment_rad.or(self.misalignment_rad),
+            rotation_rad: over.rotation_rad.or(self.rotation_rad),
+            gains: over.gains.or(self.gains),
+            readout_lag_s: over.readout_lag_s.or(self.readout_lag_s),
+            white_noise_rad_s: over.white_noise_rad_s.or(self.white_noise_rad_s),
+            bias_model: over.bias_model.or(self.bias_model),
+            bias_random_walk_rad_s_per_sqrt_s: over
+                .bias_random_walk_rad_s_per_sqrt_s
+                .or(self.bias_random_walk_rad_s_per_sqrt_s),
+        }
+    }
+
+    /// Refuses what no box can have: angles or gains that are not finite, gains ≤ 0, a
+    /// negative readout lag, noise levels that are negative. The error names the field
+    /// as `{prefix}.{field}` (`prefix` says where the description came from).
+    pub fn validate(&self, prefix: &str) -> Result<()> {
+        let bad = |field: &str, reason: String| Error::Config {
+            field: format!("{prefix}.{field}"),
+            reason,
+        };
+        for (field, values) in [
+            ("misalignment_rad", self.misalignment_rad),
+            ("rotation_rad", self.rotation_rad),
+        ] {
+            if let Some(v) = values
+                && v.iter().any(|x| !x.is_finite())
+            {
+                return Err(bad(field, format!("must be finite, got {v:?}")));
+            }
+        }
+        if let Some(k) = self.gains
+            && k.iter().any(|x| !(x.is_finite() && *x > 0.0))
+        {
+            return Err(bad("gains", format!("must be finite and > 0, got {k:?}")));
+        }
+        for (field, value) in [
+            ("readout_lag_s", self.readout_lag_s),
+            ("white_noise_rad_s", self.white_noise_rad_s),
+            (
+                "bias_random_walk_rad_s_per_sqrt_s",
+                self.bias_random_walk_rad_s_per_sqrt_s,
+            ),
+        ] {
+            if let Some(x) = value
+                && !(x.is_finite() && x >= 0.0)
+            {
+                return Err(bad(field, format!("must be finite and ≥ 0, got {x}")));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Everything known about the instrument from one record.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Instrument {
-    pub boxes: BTreeMap<GyroBoxId, GyroBoxInstrument>,
+    pub boxes: BTreeMap<GyroBoxId, GyroBoxDescription>,
     /// Camera N's frame relative to camera 0, [r1, r2, r3] in R's convention, rad.
     pub camera_alignment_rad: BTreeMap<u32, [f64; 3]>,
 }
 
 impl Instrument {
-    /// Reads the keys of conventions §4 out of `record` (named `name`, from `path`).
+    /// Reads the keys of conventions §4 out of `record` (named `name`, from `path`); a
+    /// value out of its range or an unknown bias model is an error naming the key.
     pub fn from_record(path: &Path, name: &str, record: &Record) -> Result<Self> {
         let reader = RecordReader { path, name, record };
         let mut out = Instrument::default();
         for id in [GyroBoxId::A, GyroBoxId::B] {
             let key = |q: &str| gyro_box_key(id, q);
-            let b = GyroBoxInstrument {
+            let bias_model = match reader.get(&key("bias_model")) {
+                None => None,
+                Some(text) => Some(
+                    text.parse::<BiasModelKind>()
+                        .map_err(|reason| reader.error(&key("bias_model"), reason))?,
+                ),
+            };
+            let b = GyroBoxDescription {
                 misalignment_rad: reader.array(&key("misalignment_rad"))?,
                 rotation_rad: reader.array(&key("rotation_rad"))?,
                 gains: reader.array(&key("gains"))?,
                 readout_lag_s: reader.f64(&key("readout_lag_s"))?,
                 white_noise_rad_s: reader.f64(&key("white_noise_rad_s"))?,
-                bias_model: reader.get(&key("bias_model")).map(str::to_string),
+                bias_model,
                 bias_random_walk_rad_s_per_sqrt_s: reader
                     .f64(&key("bias_random_walk_rad_s_per_sqrt_s"))?,
             };
-            if b != GyroBoxInstrument::default() {
+            b.validate(&format!("gyro_box.{id}")).map_err(|e| match e {
+                Error::Config { field, reason } => reader.error(&field, reason),
+                other => other,
+            })?;
+            if b != GyroBoxDescription::default() {
                 out.boxes.insert(id, b);
             }
         }
@@ -64,5 +181,52 @@ impl Instrument {
             }
         }
         Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn record(pairs: &[(&str, &str)]) -> Record {
+        pairs
+            .iter()
+            .map(|(k, v)| (k.to_string(), v.to_string()))
+            .collect()
+    }
+
+    #[test]
+    fn an_unknown_bias_model_is_an_error_naming_the_key() {
+        let r = record(&[("gyro_box.A.bias_model", "randomwalk")]);
+        let e = Instrument::from_record(Path::new("f.mcap"), "instrument", &r)
+            .expect_err("typo")
+            .to_string();
+        assert!(
+            e.contains("f.mcap") && e.contains("gyro_box.A.bias_model") && e.contains("randomwalk"),
+            "{e}"
+        );
+        let r = record(&[("gyro_box.A.bias_model", "none")]);
+        let ok = Instrument::from_record(Path::new("f.mcap"), "instrument", &r).expect("valid");
+        assert_eq!(
+            ok.boxes[&GyroBoxId::A].bias_model,
+            Some(BiasModelKind::None)
+        );
+    }
+
+    #[test]
+    fn a_negative_lag_is_refused_in_a_record_and_in_a_config() {
+        let r = record(&[("gyro_box.B.readout_lag_s", "-0.001")]);
+        let e = Instrument::from_record(Path::new("f.mcap"), "instrument", &r)
+            .expect_err("negative")
+            .to_string();
+        assert!(e.contains("gyro_box.B.readout_lag_s"), "{e}");
+        let config: GyroBoxDescription =
+            serde_json::from_str(r#"{"readout_lag_s": -0.5}"#).expect("parses");
+        let e = config
+            .validate("gyro_box.A")
+            .expect_err("negative")
+            .to_string();
+        assert!(e.contains("gyro_box.A.readout_lag_s"), "{e}");
+        assert!(serde_json::from_str::<GyroBoxDescription>(r#"{"bias_model": "rw"}"#).is_err());
     }
 }

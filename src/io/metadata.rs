@@ -51,7 +51,7 @@ pub struct RecordReader<'a> {
 }
 
 impl<'a> RecordReader<'a> {
-    fn error(&self, key: &str, reason: impl Into<String>) -> Error {
+    pub fn error(&self, key: &str, reason: impl Into<String>) -> Error {
         Error::Metadata {
             path: self.path.to_path_buf(),
             record: self.name.to_string(),

@@ -1,6 +1,7 @@
 //! Everything that touches files or serde: the message wire types and their schemas, the
 //! topic catalogue, metadata records, and the MCAP writer and readers.
 
+pub mod convert;
 pub mod instrument;
 pub mod messages;
 pub mod metadata;

@@ -100,8 +100,12 @@ impl LogFile {
         }
         // SAFETY: the map is read-only and private to this process; gyrostar never
         // writes a file it is reading (the writer refuses its inputs and writes to a
-        // `.partial` file it renames). A file changed underneath by another program
-        // can at worst yield garbage bytes, which the MCAP parser rejects with an error.
+        // `.partial` file it renames). A file changed underneath by another program is
+        // not safe to read this way: bytes rewritten in place can yield garbage (which
+        // the MCAP parser and the CRC checks reject with an error), and a file truncated
+        // underneath makes the access past its new end raise SIGBUS, which kills the
+        // process. Reading a log while another program still writes or cuts it is not
+        // supported.
         let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
         check_magic(path, &map)?;
         let complete = map.len() >= 2 * MAGIC.len() && &map[map.len() - MAGIC.len()..] == MAGIC;

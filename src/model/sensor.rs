@@ -1,11 +1,22 @@
-//! The sensors' readings as domain values, apart from any file: a star-camera solution
-//! (validated once where it is read, in [`crate::io::convert`]), a coarse sensor's
-//! reading, and the alignment between the two star cameras (conventions.md §2, §4).
+//! The sensors' readings as domain values, apart from any file: a gyro sample, a
+//! star-camera solution (both validated once where they are read, in
+//! [`crate::io::convert`]), a coarse sensor's reading, and the alignment between the two star cameras (conventions.md §2, §4).
 
-use nalgebra::Rotation3;
+use nalgebra::{Rotation3, Vector3};
 
 use crate::model::attitude::{Attitude, rot_x, rot_y, rot_z};
 use crate::model::time::Timestamp;
+
+/// One gyro-box reading as logged: the three raw gyro rates (gyro axes, gains and bias
+/// not removed) over `[t, t_next)` *as read out*, i.e. before the readout lag is removed
+/// (conventions §2, "Sample time").
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct GyroSample {
+    /// Log time of the sample.
+    pub t: Timestamp,
+    /// The readings `g` of gyros 1, 2, 3.
+    pub rate_rad_s: Vector3<f64>,
+}
 
 /// One star-camera solution: the attitude that camera solved, with its σ's. Made from a
 /// `/star_camera/N/solution` message by [`crate::io::convert`], which refuses non-finite

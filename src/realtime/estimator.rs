@@ -27,8 +27,8 @@ use nalgebra::Vector3;
 use crate::error::{Error, Result};
 use crate::model::astro::Observer;
 use crate::model::gyro::GyroInverse;
-use crate::model::sensor::camera0_from_camera1;
 use crate::model::sensor::{CoarseReading, CoarseSensorKind};
+use crate::model::sensor::{StarCameraSolution, camera0_from_camera1};
 use crate::model::time::Timestamp;
 use crate::model::units::wrap_pi;
 use crate::realtime::channel::{Angle, Channel, OffsetFilter, UpdateOutcome};
@@ -39,7 +39,7 @@ use crate::realtime::frame::{
 use crate::realtime::gyro_fit::GyroFit;
 use crate::realtime::odometer::{Odometer, OdometerReading};
 pub use crate::realtime::sensor::{
-    ChannelView, Counters, Estimate, Horizontal, SensorId, SensorSet, StarCameraFix,
+    ChannelView, Counters, Estimate, Horizontal, SensorId, SensorSet,
 };
 
 /// Below this cos(el) the azimuth rate is taken at this value (the zenith).
@@ -95,7 +95,7 @@ pub struct RealtimeEstimator {
     frame: EquatorialFrame,
     pending_gps: Vec<(Timestamp, Observer)>,
     pending_coarse: Vec<(Timestamp, CoarseSensorKind, CoarseReading)>,
-    pending_star: Vec<StarCameraFix>,
+    pending_star: Vec<StarCameraSolution>,
     history_ns: u64,
     estimate: Estimate,
     counters: Counters,
@@ -206,7 +206,7 @@ impl RealtimeEstimator {
     }
 
     /// A star-camera solution, used at the first step at or after its publish time.
-    pub fn push_star_camera(&mut self, fix: StarCameraFix) {
+    pub fn push_star_camera(&mut self, fix: StarCameraSolution) {
         self.pending_star.push(fix);
     }
 
@@ -508,15 +508,12 @@ impl RealtimeEstimator {
     /// the gyros, it updates the star-camera stream (which then dominates the average),
     /// sets the horizontal roll, and re-measures every coarse sensor's offset from the
     /// readings around its mid-exposure.
-    fn star_camera(&mut self, t: Timestamp, fix: &StarCameraFix) {
+    fn star_camera(&mut self, t: Timestamp, fix: &StarCameraSolution) {
         if !self.settings.use_star_cameras {
             self.counters.star_solutions_ignored += 1;
             return;
         }
-        let (Some(then), age_s) = (
-            self.odometer.at(fix.log_time),
-            t.seconds_since(fix.log_time),
-        ) else {
+        let (Some(then), age_s) = (self.odometer.at(fix.t), t.seconds_since(fix.t)) else {
             self.counters.star_solutions_late += 1;
             return;
         };
@@ -524,7 +521,7 @@ impl RealtimeEstimator {
             self.counters.star_solutions_late += 1;
             return;
         }
-        let Some(position) = self.gps.position_at(fix.log_time) else {
+        let Some(position) = self.gps.position_at(fix.t) else {
             self.counters.star_solutions_without_position += 1;
             return;
         };
@@ -533,7 +530,7 @@ impl RealtimeEstimator {
             // equatorial_from_camera0 = equatorial_from_cameraN · camera0_from_cameraNᵀ.
             equatorial_from_camera *= camera0_from_camera1(*alignment).inverse();
         }
-        let pointing = horizontal_of(&equatorial_from_camera, &position.observer, fix.log_time);
+        let pointing = horizontal_of(&equatorial_from_camera, &position.observer, fix.t);
         let c_el = pointing.el_rad.cos().max(MIN_COS_EL);
         let cos_dec = fix.attitude.dec_rad.cos();
         let sigma_sky_rad = (fix.sigma_dec_rad.hypot(fix.sigma_ra_rad * cos_dec)
@@ -559,13 +556,13 @@ impl RealtimeEstimator {
         self.roll_rad = pointing.roll_rad;
         self.counters.star_solutions_used += 1;
         self.learn_gyros(
-            fix.log_time,
+            fix.t,
             [pointing.az_rad, pointing.el_rad],
             &then,
             sigma_sky_rad,
             c_el,
         );
-        self.remeasure_offsets(fix.log_time, &then, at_fix, sigma_sky_rad, c_el);
+        self.remeasure_offsets(fix.t, &then, at_fix, sigma_sky_rad, c_el);
     }
 
     /// A pair of solutions (the previous one and this, at `t_fix` with `at_fix` = [az, el]
@@ -904,8 +901,8 @@ mod tests {
             roll_rad: 0.0,
         };
         let true_offset_rad = deg_to_rad(3.0);
-        let fix = StarCameraFix {
-            log_time: t(1.0),
+        let fix = StarCameraSolution {
+            t: t(1.0),
             publish_time: t(2.5),
             camera: 0,
             attitude: attitude_from_horizontal(&truth, &observer, t(1.0)),
@@ -915,8 +912,8 @@ mod tests {
         };
         e.push_star_camera(fix);
         // A solution published after the latency limit is dropped.
-        e.push_star_camera(StarCameraFix {
-            log_time: t(0.0),
+        e.push_star_camera(StarCameraSolution {
+            t: t(0.0),
             publish_time: t(40.0),
             ..fix
         });
@@ -976,8 +973,8 @@ mod tests {
     #[test]
     fn without_star_cameras_solutions_are_ignored() {
         let mut e = RealtimeEstimator::new(quiet_settings(false)).expect("estimator");
-        let fix = StarCameraFix {
-            log_time: t(0.0),
+        let fix = StarCameraSolution {
+            t: t(0.0),
             publish_time: t(0.0),
             camera: 0,
             attitude: Attitude::new(1.0, -0.8, 0.0),

@@ -27,4 +27,4 @@ pub mod sensor;
 pub mod settings;
 
 pub use config::{Preflight, RealtimeConfig, Settings};
-pub use estimator::{Estimate, RealtimeEstimator, SensorId, SensorSet, StarCameraFix};
+pub use estimator::{Estimate, RealtimeEstimator, SensorId, SensorSet};

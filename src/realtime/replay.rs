@@ -4,9 +4,10 @@
 //! then the sample itself.
 
 use crate::model::astro::Observer;
+use crate::model::sensor::StarCameraSolution;
 use crate::model::sensor::{CoarseReading, CoarseSensorKind};
 use crate::model::time::Timestamp;
-use crate::realtime::estimator::{RealtimeEstimator, StarCameraFix};
+use crate::realtime::estimator::RealtimeEstimator;
 
 /// Everything the estimator reads, each list in time order (solutions by publish time).
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -18,7 +19,7 @@ pub struct FlightInputs {
     /// GPS fixes.
     pub gps: Vec<(Timestamp, Observer)>,
     /// Star-camera solutions, by publish time.
-    pub star: Vec<StarCameraFix>,
+    pub star: Vec<StarCameraSolution>,
 }
 
 impl FlightInputs {

@@ -2,7 +2,6 @@
 //! star-camera solution as it takes one, and its estimate at a sample (the gondola's,
 //! and each sensor stream's angle as seen from outside).
 
-use crate::model::attitude::Attitude;
 use crate::model::sensor::CoarseSensorKind;
 use crate::model::time::Timestamp;
 use crate::realtime::channel::Angle;
@@ -102,23 +101,6 @@ impl SensorSet {
     pub fn is_empty(self) -> bool {
         self.0 == 0
     }
-}
-
-/// A star-camera solution as the estimator takes it.
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct StarCameraFix {
-    /// Mid-exposure: the time the attitude is of.
-    pub log_time: Timestamp,
-    /// When it arrived: the estimator uses it from then on.
-    pub publish_time: Timestamp,
-    /// Which camera (its frame; see `star_camera.N.alignment_rad`).
-    pub camera: u32,
-    /// The camera's attitude `equatorial_from_camera`.
-    pub attitude: Attitude,
-    /// σ of ra itself (not × cos dec).
-    pub sigma_ra_rad: f64,
-    pub sigma_dec_rad: f64,
-    pub sigma_roll_rad: f64,
 }
 
 /// The gondola's horizontal pointing (camera 0's boresight).

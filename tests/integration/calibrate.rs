@@ -7,12 +7,12 @@
 use std::path::Path;
 
 use gyrostar::calib::BoxParams;
-use gyrostar::cli::calibrate::CalibrationReport;
-use gyrostar::cli::reconstruct::ReconstructConfig;
+use gyrostar::calib::CalibrationReport;
 use gyrostar::io::messages::AttitudeMsg;
 use gyrostar::io::{LogFile, topics};
 use gyrostar::model::attitude::Attitude;
 use gyrostar::model::kinematics::body_rate_between;
+use gyrostar::pipeline::ReconstructConfig;
 use gyrostar::sim::config::SimConfig;
 use nalgebra::{Matrix3, Vector3};
 

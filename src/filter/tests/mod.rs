@@ -13,7 +13,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::StandardNormal;
 
-use super::{BiasModel, CameraFix, Estimate, GyroModel, GyroSample, Reconstruction};
+use super::{BiasModel, Estimate, GyroModel, GyroSample, Reconstruction, StarCameraSolution};
 use crate::model::attitude::Attitude;
 use crate::model::gyro::{GyroBox, GyroGeometry, MisalignmentAngles, RotationAngles};
 use crate::model::kinematics::{body_rate_between, exp_so3, propagate_rotation};
@@ -77,7 +77,7 @@ pub fn tilted_box() -> GyroBox {
 pub struct Simulated {
     pub truth: Vec<Rotation3<f64>>,
     pub gyro: Vec<GyroSample>,
-    pub fixes: Vec<CameraFix>,
+    pub fixes: Vec<StarCameraSolution>,
     pub model: GyroModel,
 }
 
@@ -154,8 +154,9 @@ pub fn simulate_with(scenario: &Scenario, rate: fn(f64, f64) -> Vector3<f64>) ->
         let sigma_rad = arcsec_to_rad(scenario.fix_sigma_arcsec);
         let sigma_ra_rad = sigma_rad / at.dec_rad.cos();
         let sigma_roll_rad = arcsec_to_rad(scenario.fix_roll_sigma_arcsec);
-        fixes.push(CameraFix {
+        fixes.push(StarCameraSolution {
             t,
+            publish_time: t,
             camera: 0,
             attitude: Attitude::new(
                 at.ra_rad + sigma_ra_rad * normal(&mut fix_rng),

@@ -29,7 +29,7 @@ fn flight_with_gap(seed: u64) -> (Simulated, Vec<GyroSample>, Vec<Rotation3<f64>
 }
 
 /// Moves a solution by `arcmin` on the sky (half in Dec, half across).
-fn displace(fix: &mut CameraFix, arcmin: f64) {
+fn displace(fix: &mut StarCameraSolution, arcmin: f64) {
     let d = deg_to_rad(arcmin / 60.0) / 2f64.sqrt();
     fix.attitude.dec_rad += d;
     fix.attitude.ra_rad += d / fix.attitude.dec_rad.cos();

@@ -218,7 +218,7 @@ fn speed_of_the_parts() {
         name: &str,
         steps: usize,
         model: &StepModel,
-        fix: &CameraFix,
+        fix: &StarCameraSolution,
         gyro: &[GyroSample],
     ) {
         // A converged state: updated every 40 s with a solution where it already is.

@@ -1,0 +1,225 @@
+//! The reconstruction's configuration (`--config`, and what `calibrate` writes): the
+//! filter's settings, overrides of the log's gyro-box description, camera alignments,
+//! output rates and the calibration fit's settings; and its resolution, with the log's
+//! `instrument` record, into the filter's gyro model.
+
+use std::collections::BTreeMap;
+use std::fmt;
+use std::path::Path;
+use std::str::FromStr;
+
+use nalgebra::Vector3;
+use serde::{Deserialize, Serialize};
+
+use crate::calib::{CalibConfig, CalibrationReport};
+use crate::error::{Error, Result};
+use crate::filter::{BiasModel, FilterConfig, GyroModel};
+use crate::io::instrument::{BiasModelKind, GyroBoxDescription, Instrument};
+use crate::io::metadata::{self, gyro_box_key};
+use crate::io::topics::GyroBoxId;
+use crate::model::gyro::{GyroBox, GyroGeometry, MisalignmentAngles, RotationAngles};
+use crate::model::units::arcsec_to_rad;
+
+/// Which cameras' solutions to use: `0`, `1` or `both`.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum CameraChoice {
+    Zero,
+    One,
+    Both,
+}
+
+impl CameraChoice {
+    /// The camera numbers.
+    pub fn cameras(self) -> &'static [u32] {
+        match self {
+            CameraChoice::Zero => &[0],
+            CameraChoice::One => &[1],
+            CameraChoice::Both => &[0, 1],
+        }
+    }
+}
+
+impl fmt::Display for CameraChoice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            CameraChoice::Zero => "0",
+            CameraChoice::One => "1",
+            CameraChoice::Both => "both",
+        })
+    }
+}
+
+impl FromStr for CameraChoice {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "0" => Ok(CameraChoice::Zero),
+            "1" => Ok(CameraChoice::One),
+            "both" => Ok(CameraChoice::Both),
+            other => Err(format!("`{other}` is not a camera: 0, 1 or both")),
+        }
+    }
+}
+
+/// What a calibration may fit beside the six angles.
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum FitExtra {
+    /// The three gains.
+    Gains,
+    /// The readout lag.
+    Lag,
+}
+
+impl FromStr for FitExtra {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "gains" => Ok(FitExtra::Gains),
+            "lag" => Ok(FitExtra::Lag),
+            other => Err(format!("`{other}` cannot be fitted: gains or lag")),
+        }
+    }
+}
+
+/// What gets written and how often.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReconstructOutput {
+    /// Forward, backward and bias streams every this many seconds (0: every sample).
+    pub pass_interval_s: f64,
+    /// `/tf` every this many seconds.
+    pub tf_interval_s: f64,
+    /// zstd level. 1 by default: on reconstructions it is both faster and smaller than 3
+    /// (6 h full-noise flight: 195.8 MB instead of 222.4 MB, and 1.6 s less CPU).
+    pub zstd_level: u32,
+}
+
+impl Default for ReconstructOutput {
+    fn default() -> Self {
+        ReconstructOutput {
+            pass_interval_s: 1.0,
+            tf_interval_s: 0.1,
+            zstd_level: 1,
+        }
+    }
+}
+
+/// The reconstruction's configuration.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReconstructConfig {
+    /// The filter's settings.
+    pub filter: FilterConfig,
+    /// Overrides for the chosen box, keyed `A` or `B`.
+    pub gyro_box: BTreeMap<String, GyroBoxDescription>,
+    /// Camera N's frame relative to camera 0 ([r1, r2, r3], rad), over `instrument`.
+    pub camera_alignment_rad: BTreeMap<u32, [f64; 3]>,
+    /// Output rates.
+    pub output: ReconstructOutput,
+    /// Settings of the calibration fit (`calibrate`, `reconstruct --calibrate`).
+    pub calibrate: CalibConfig,
+    /// What a calibration found (written by `calibrate` beside the `gyro_box` overrides
+    /// it fitted). Informational: the overrides are what the reconstruction uses; the
+    /// report is copied into the output's `calibration` metadata record.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<CalibrationReport>,
+}
+
+impl ReconstructConfig {
+    /// Reads a config file; unknown fields are errors naming the file and field.
+    pub fn from_file(path: &Path) -> Result<Self> {
+        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let mut de = serde_json::Deserializer::from_str(&text);
+        serde_path_to_error::deserialize(&mut de).map_err(|e| Error::Config {
+            field: format!("{}: {}", path.display(), e.path()),
+            reason: e.into_inner().to_string(),
+        })
+    }
+
+    /// The config with `fit` added to the calibration's fitted quantities.
+    pub fn with_fit(&self, fit: &[FitExtra]) -> ReconstructConfig {
+        let mut out = self.clone();
+        out.calibrate.fit_gains |= fit.contains(&FitExtra::Gains);
+        out.calibrate.fit_readout_lag |= fit.contains(&FitExtra::Lag);
+        out
+    }
+}
+
+/// The resolved model of the box: what the filter ran with, for the record.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ResolvedBox {
+    pub gyro_box: GyroBoxId,
+    pub geometry: GyroGeometry,
+    pub gains: [f64; 3],
+    pub readout_lag_s: f64,
+    pub white_noise_rad_s: f64,
+    pub bias_model: BiasModel,
+}
+
+/// Combines `instrument` and the config into the filter's gyro model.
+pub fn resolve_box(
+    path: &Path,
+    instrument: &Instrument,
+    config: &ReconstructConfig,
+    gyro_box: GyroBoxId,
+) -> Result<(ResolvedBox, GyroModel)> {
+    let known = instrument.boxes.get(&gyro_box).cloned().unwrap_or_default();
+    let over = config
+        .gyro_box
+        .get(gyro_box.letter())
+        .cloned()
+        .unwrap_or_default();
+    over.validate(&format!("gyro_box.{gyro_box}"))?;
+    let missing = |key: &str| Error::Metadata {
+        path: path.to_path_buf(),
+        record: metadata::INSTRUMENT.into(),
+        key: gyro_box_key(gyro_box, key),
+        reason: "needed and not in the log; give it in --config under gyro_box".into(),
+    };
+    // The orientation angles are the config's alone (zero until a calibration fits
+    // them); everything else falls back to the log's description.
+    let both = known.overridden_by(&over);
+    let gains = both.gains.unwrap_or([1.0; 3]);
+    let readout_lag_s = both.readout_lag_s.ok_or_else(|| missing("readout_lag_s"))?;
+    let white_noise_rad_s = both
+        .white_noise_rad_s
+        .ok_or_else(|| missing("white_noise_rad_s"))?;
+    let bias_model = match both.bias_model.unwrap_or(BiasModelKind::RandomWalk) {
+        BiasModelKind::None => BiasModel::None,
+        BiasModelKind::RandomWalk => BiasModel::RandomWalk {
+            sigma_rad_s_per_sqrt_s: both
+                .bias_random_walk_rad_s_per_sqrt_s
+                // The paper's bias is stable over ~200 s (fig. 3): a random walk of
+                // 0.13″/s/√s, the one that meets eq. 2 at f_knee for 40″/s.
+                .unwrap_or(arcsec_to_rad(0.1256)),
+        },
+    };
+    let geometry = GyroGeometry {
+        misalignment: MisalignmentAngles::from_array(over.misalignment_rad.unwrap_or_default()),
+        rotation: RotationAngles::from_array(over.rotation_rad.unwrap_or_default()),
+    };
+    let gyro = GyroBox { geometry, gains };
+    let inverse = gyro.inverse().ok_or_else(|| Error::Config {
+        field: format!("gyro_box.{gyro_box}"),
+        reason: "the misalignment angles or gains make the box singular".into(),
+    })?;
+    let model = GyroModel {
+        camera_from_gyro_scaled: inverse.camera_from_gyro_scaled,
+        readout_lag_s,
+        white_noise_rad_s: Vector3::repeat(white_noise_rad_s),
+        bias_model,
+    };
+    Ok((
+        ResolvedBox {
+            gyro_box,
+            geometry,
+            gains,
+            readout_lag_s,
+            white_noise_rad_s,
+            bias_model,
+        },
+        model,
+    ))
+}

@@ -1,0 +1,253 @@
+//! A flight log opened for the pipeline: its `instrument` record read and checked once,
+//! and its gyro and star-camera streams read through [`crate::io::convert`] into
+//! validated domain values, a span at a time (through the chunk index), so that memory
+//! does not grow with the flight.
+
+use std::path::Path;
+
+use nalgebra::Rotation3;
+
+use crate::error::{Error, Result};
+use crate::io::convert;
+use crate::io::instrument::Instrument;
+use crate::io::messages::{GyroRatesMsg, StarCameraSolutionMsg};
+use crate::io::metadata::{self, Record};
+use crate::io::reader::decode;
+use crate::io::topics::{self, GyroBoxId};
+use crate::io::{LogFile, Stamped};
+use crate::model::sensor::{GyroSample, StarCameraSolution, camera0_from_camera1};
+use crate::model::time::Timestamp;
+use crate::pipeline::config::{CameraChoice, ReconstructConfig};
+
+/// An opened flight log.
+pub struct Flight {
+    log: LogFile,
+    instrument_record: Record,
+    instrument: Instrument,
+}
+
+impl Flight {
+    /// Opens `path` and reads its `instrument` record (an empty one if it has none).
+    pub fn open(path: &Path) -> Result<Flight> {
+        let log = LogFile::open(path)?;
+        let instrument_record = log.metadata(metadata::INSTRUMENT)?.unwrap_or_default();
+        let instrument = Instrument::from_record(path, metadata::INSTRUMENT, &instrument_record)?;
+        Ok(Flight {
+            log,
+            instrument_record,
+            instrument,
+        })
+    }
+
+    /// The file.
+    pub fn path(&self) -> &Path {
+        self.log.path()
+    }
+
+    /// The log itself.
+    pub fn log(&self) -> &LogFile {
+        &self.log
+    }
+
+    /// The `instrument` record as written (copied into outputs).
+    pub fn instrument_record(&self) -> &Record {
+        &self.instrument_record
+    }
+
+    /// The `instrument` record, read and checked.
+    pub fn instrument(&self) -> &Instrument {
+        &self.instrument
+    }
+
+    /// The gyro topic of `gyro_box`, which must be in the log.
+    pub fn gyro_topic(&self, gyro_box: GyroBoxId) -> Result<&'static str> {
+        let topic = topics::gyro(gyro_box);
+        if !self.log.topics()?.contains(topic) {
+            return Err(Error::MissingTopic {
+                path: self.path().to_path_buf(),
+                topic: topic.to_string(),
+                hint: "choose another box with --gyro-box".into(),
+            });
+        }
+        Ok(topic)
+    }
+
+    /// The chosen cameras' topics (which must be in the log) and their rotations into
+    /// camera 0's frame (the config's alignment over the `instrument` record's).
+    pub fn camera_sources(
+        &self,
+        config: &ReconstructConfig,
+        camera: CameraChoice,
+    ) -> Result<Vec<CameraSource>> {
+        let present = self.log.topics()?;
+        let mut sources = Vec::new();
+        for &n in camera.cameras() {
+            let topic = topics::star_camera_solution(n);
+            if !present.contains(&topic) {
+                return Err(Error::MissingTopic {
+                    path: self.path().to_path_buf(),
+                    topic,
+                    hint: "choose another camera with --camera".into(),
+                });
+            }
+            let camera0_from_camera = if n == 0 {
+                None
+            } else {
+                let alignment = config
+                    .camera_alignment_rad
+                    .get(&n)
+                    .or(self.instrument.camera_alignment_rad.get(&n))
+                    .ok_or_else(|| Error::Metadata {
+                        path: self.path().to_path_buf(),
+                        record: metadata::INSTRUMENT.into(),
+                        key: format!("star_camera.{n}.alignment_rad"),
+                        reason: format!("needed to use camera {n}; give it in --config"),
+                    })?;
+                Some(camera0_from_camera1(*alignment))
+            };
+            sources.push(CameraSource {
+                camera: n,
+                topic,
+                camera0_from_camera,
+            });
+        }
+        Ok(sources)
+    }
+
+    /// The solutions of `sources` within `range` of log time (all of them: `None`), in
+    /// camera 0's frame, sorted by time.
+    pub fn read_solutions(
+        &self,
+        sources: &[CameraSource],
+        range: Option<(Timestamp, Timestamp)>,
+    ) -> Result<Vec<StarCameraSolution>> {
+        let mut fixes = Vec::new();
+        for source in sources {
+            for s in self
+                .log
+                .read_topic::<StarCameraSolutionMsg>(&source.topic, range)?
+            {
+                fixes.push(source.solution(self.path(), &s)?);
+            }
+        }
+        fixes.sort_by_key(|f| f.t);
+        Ok(fixes)
+    }
+
+    /// The gyro samples of `topic` within `range`, read in parallel pieces.
+    pub fn read_gyro(&self, topic: &str, range: (Timestamp, Timestamp)) -> Result<Vec<GyroSample>> {
+        use rayon::prelude::*;
+        let pieces = rayon::current_num_threads().max(1) as u64;
+        let (a, b) = (range.0.as_nanos(), range.1.as_nanos());
+        let step = (b - a) / pieces + 1;
+        let bounds: Vec<(Timestamp, Timestamp)> = (0..pieces)
+            .map(|i| a.saturating_add(i.saturating_mul(step)))
+            .filter(|&s| s <= b)
+            .map(|s| {
+                (
+                    Timestamp::from_nanos(s),
+                    Timestamp::from_nanos(s.saturating_add(step - 1).min(b)),
+                )
+            })
+            .collect();
+        let parts: Vec<Vec<GyroSample>> = bounds
+            .par_iter()
+            .map(|&r| {
+                self.log
+                    .read_topic::<GyroRatesMsg>(topic, Some(r))?
+                    .into_iter()
+                    .map(|s| convert::gyro_sample(self.path(), topic, s.log_time, &s.message))
+                    .collect()
+            })
+            .collect::<Result<_>>()?;
+        Ok(parts.into_iter().flatten().collect())
+    }
+
+    /// The gyro samples of `gyro_topic` and the solutions of `sources` (sorted by time, as
+    /// [`read_solutions`](Self::read_solutions) sorts them) of `[start, end]`, every chunk
+    /// of the span decompressed once and the chunks in parallel. Falls back to one
+    /// indexed read per topic on a file without chunk indexes.
+    pub fn read_batch(
+        &self,
+        gyro_topic: &str,
+        sources: &[CameraSource],
+        range: (Timestamp, Timestamp),
+    ) -> Result<(Vec<GyroSample>, Vec<StarCameraSolution>)> {
+        let mut topic_list = vec![gyro_topic];
+        topic_list.extend(sources.iter().map(|s| s.topic.as_str()));
+        let path = self.path();
+        let read = self
+            .log
+            .read_topics_parallel(&topic_list, range, |i, t, data| {
+                Ok(if i == 0 {
+                    let m = decode::<GyroRatesMsg>(path, gyro_topic, t, data)?;
+                    BatchMessage::Gyro(convert::gyro_sample(path, gyro_topic, t, &m)?)
+                } else {
+                    let m = decode::<StarCameraSolutionMsg>(path, topic_list[i], t, data)?;
+                    BatchMessage::Solution(Box::new(m))
+                })
+            })?;
+        let Some(mut lists) = read else {
+            let gyro = self
+                .log
+                .read_topic::<GyroRatesMsg>(gyro_topic, Some(range))?
+                .into_iter()
+                .map(|s| convert::gyro_sample(path, gyro_topic, s.log_time, &s.message))
+                .collect::<Result<_>>()?;
+            let fixes = self.read_solutions(sources, Some(range))?;
+            return Ok((gyro, fixes));
+        };
+        let gyro = std::mem::take(&mut lists[0])
+            .into_iter()
+            .filter_map(|s| match s.message {
+                BatchMessage::Gyro(sample) => Some(sample),
+                BatchMessage::Solution(_) => None,
+            })
+            .collect();
+        let mut fixes = Vec::new();
+        for (source, list) in sources.iter().zip(lists.into_iter().skip(1)) {
+            for s in list {
+                if let BatchMessage::Solution(m) = s.message {
+                    let stamped = Stamped {
+                        log_time: s.log_time,
+                        publish_time: s.publish_time,
+                        message: *m,
+                    };
+                    fixes.push(source.solution(path, &stamped)?);
+                }
+            }
+        }
+        fixes.sort_by_key(|f| f.t);
+        Ok((gyro, fixes))
+    }
+}
+
+/// A camera whose solutions are read: its topic, and the rotation into camera 0's frame.
+pub struct CameraSource {
+    /// The camera's number.
+    pub camera: u32,
+    /// Its solution topic.
+    pub topic: String,
+    camera0_from_camera: Option<Rotation3<f64>>,
+}
+
+impl CameraSource {
+    /// The message `m` as a checked solution, in camera 0's frame.
+    fn solution(
+        &self,
+        path: &Path,
+        m: &Stamped<StarCameraSolutionMsg>,
+    ) -> Result<StarCameraSolution> {
+        let own = convert::star_camera_solution(path, &self.topic, self.camera, m)?;
+        Ok(match &self.camera0_from_camera {
+            Some(rotation) => own.in_camera0_frame(rotation),
+            None => own,
+        })
+    }
+}
+
+/// A message of a batch's read: a gyro sample or (rarely, so boxed) a solution.
+enum BatchMessage {
+    Gyro(GyroSample),
+    Solution(Box<StarCameraSolutionMsg>),
+}

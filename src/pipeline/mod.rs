@@ -1,0 +1,37 @@
+//! The pipeline: what each command does, as library functions that take validated
+//! options (built from a config and the command's flags, never from clap types) and
+//! return values. Writing a result to a file is its own step. The commands, the demo,
+//! the golden tests and the benchmarks all call these, so what is tested and measured is
+//! what ships.
+//!
+//! - [`flight`]: a flight log opened once, its records checked, its streams read as
+//!   validated domain values a span at a time;
+//! - [`config`]: the reconstruction config and its resolution into the filter's model;
+//! - [`reconstruct`](mod@reconstruct): the segmented forward/backward filter over a flight;
+//! - [`reconstruction_log`]: a reconstruction written as MCAP, streamed;
+//! - [`calibrate`](mod@calibrate): the orientation-angle fit over a flight;
+//! - [`progress`]: the progress bar of long steps.
+
+pub mod calibrate;
+pub mod config;
+pub mod flight;
+pub mod progress;
+pub mod reconstruct;
+pub mod reconstruction_log;
+
+pub use calibrate::{Fitted, calibrate};
+pub use config::{CameraChoice, FitExtra, ReconstructConfig, ResolvedBox, resolve_box};
+pub use flight::Flight;
+pub use reconstruct::{ReconstructOptions, Summary, reconstruct, reconstruct_in_memory};
+pub use reconstruction_log::write_reconstruction;
+
+/// The worker pool of a command's `--threads` (`None`: all cores). Output never depends on it.
+pub fn thread_pool(threads: Option<usize>) -> crate::Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .build()
+        .map_err(|e| crate::Error::Config {
+            field: "--threads".into(),
+            reason: e.to_string(),
+        })
+}

@@ -1,0 +1,362 @@
+//! `reconstruct`: the paper's UKF forward and backward, averaged by inverse covariance
+//! (paper §3), over a flight read a batch of segments at a time.
+//!
+//! What it reads: the box's `/gyro/<A|B>`, the chosen cameras' `/star_camera/N/solution`,
+//! and the `instrument` record (gains, readout lag, white noise, bias model, camera
+//! alignment). The config overrides any of these, and gives the orientation angles, which
+//! are zero (R = O = I) until a calibration fits them ([`crate::pipeline::calibrate`]).
+//!
+//! [`reconstruct`] hands each segment's reconstruction, in time order, to a consumer;
+//! [`crate::pipeline::reconstruction_log::write_reconstruction`] is the one that writes the
+//! MCAP output, [`reconstruct_in_memory`] the one that keeps it.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::filter::{
+    FilterConfig, FilterError, GyroModel, GyroSample, Reconstruction, Segment, StarCameraSolution,
+    reconstruct_segment, segments,
+};
+use crate::io::topics::GyroBoxId;
+use crate::model::time::Timestamp;
+use crate::pipeline::config::{CameraChoice, ReconstructConfig, ResolvedBox, resolve_box};
+use crate::pipeline::flight::Flight;
+use crate::pipeline::progress::Progress;
+
+/// What a reconstruction runs with, checked: built from a config and the command's
+/// choices by [`ReconstructOptions::new`].
+#[derive(Clone, Debug)]
+pub struct ReconstructOptions {
+    /// The config (`--config`, a `calibrate` output, or the defaults).
+    pub config: ReconstructConfig,
+    /// The file the config came from, if any (recorded as an input).
+    pub config_path: Option<PathBuf>,
+    /// The gyro box.
+    pub gyro_box: GyroBoxId,
+    /// The star camera(s).
+    pub camera: CameraChoice,
+    /// The forward, backward and bias streams at every sample, not decimated.
+    pub full_rate: bool,
+}
+
+impl ReconstructOptions {
+    /// Checks the config's filter settings.
+    pub fn new(
+        config: ReconstructConfig,
+        config_path: Option<PathBuf>,
+        gyro_box: GyroBoxId,
+        camera: CameraChoice,
+        full_rate: bool,
+    ) -> Result<Self> {
+        config.filter.validate()?;
+        Ok(ReconstructOptions {
+            config,
+            config_path,
+            gyro_box,
+            camera,
+            full_rate,
+        })
+    }
+
+    /// The filter's settings with the output intervals of these options.
+    pub fn filter_config(&self) -> FilterConfig {
+        let mut filter_config = self.config.filter.clone();
+        let interval = if self.full_rate {
+            0.0
+        } else {
+            self.config.output.pass_interval_s
+        };
+        filter_config.pass_output_interval_s = Some(interval);
+        filter_config.bias_output_interval_s = Some(interval);
+        filter_config
+    }
+}
+
+/// What `reconstruct` reports.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Summary {
+    pub samples: usize,
+    pub solutions: usize,
+    pub solutions_used: usize,
+    pub rejected: usize,
+    pub gaps: usize,
+    pub restarts: usize,
+    pub timing: Timing,
+    /// With --calibrate: the fit's iterations, cost and termination.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub calibration: Option<CalibrationSummary>,
+}
+
+/// What `--calibrate` adds to the summary.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct CalibrationSummary {
+    pub iterations: u32,
+    pub cost: f64,
+    pub termination: String,
+    pub misalignment_rad: [f64; 3],
+    pub rotation_rad: [f64; 3],
+    pub unconstrained: Vec<String>,
+    pub read_s: f64,
+    pub fit_s: f64,
+}
+
+impl CalibrationSummary {
+    /// The summary of a calibration report.
+    pub fn of(r: &crate::calib::CalibrationReport) -> Self {
+        CalibrationSummary {
+            iterations: r.iterations,
+            cost: r.cost,
+            termination: r.termination.clone(),
+            misalignment_rad: r.misalignment_rad,
+            rotation_rad: r.rotation_rad,
+            unconstrained: r.unconstrained.clone(),
+            read_s: r.read_s,
+            fit_s: r.fit_s,
+        }
+    }
+}
+
+/// Seconds per phase.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Timing {
+    pub read_s: f64,
+    pub filter_s: f64,
+    pub write_s: f64,
+    pub total_s: f64,
+}
+
+/// What a run used and found, beside the segments handed on.
+#[derive(Clone, Debug)]
+pub struct Run {
+    /// The counts and times.
+    pub summary: Summary,
+    /// The box's model as the filter ran it.
+    pub resolved: ResolvedBox,
+    /// The filter's settings as run.
+    pub filter_config: FilterConfig,
+}
+
+fn filter_error(path: &Path, e: FilterError) -> Error {
+    match e {
+        FilterError::InvalidSolution {
+            t, camera, field, ..
+        } => Error::InvalidValue {
+            path: path.to_path_buf(),
+            topic: crate::io::topics::star_camera_solution(camera),
+            log_time: t,
+            field: field.to_string(),
+            reason: e.to_string(),
+        },
+        other => other.into(),
+    }
+}
+
+/// Reads and filters the flight a segment batch at a time, so memory does not grow with
+/// it: each batch's gyro span is read through the chunk index, its segments filtered
+/// with their margins (in parallel across the batch, [`reconstruct_segment`]), and each
+/// segment's core handed to `consume` in time order. `started` is when the command
+/// began (the summary's total time counts from it); time spent in `consume` is counted
+/// as writing.
+pub fn reconstruct(
+    flight: &Flight,
+    options: &ReconstructOptions,
+    started: Instant,
+    consume: &mut dyn FnMut(Reconstruction) -> Result<()>,
+) -> Result<Run> {
+    let config = &options.config;
+    let (resolved, model) =
+        resolve_box(flight.path(), flight.instrument(), config, options.gyro_box)?;
+    let gyro_topic = flight.gyro_topic(options.gyro_box)?;
+    let sources = flight.camera_sources(config, options.camera)?;
+    let mut timing = Timing {
+        read_s: started.elapsed().as_secs_f64(),
+        ..Timing::default()
+    };
+    let filter_config = options.filter_config();
+    let plan = match flight.log().topic_time_bounds(gyro_topic) {
+        Some((first, last)) => segments(
+            first,
+            last,
+            filter_config.segment_length_s,
+            filter_config.overlap_s,
+        ),
+        // No summary (a truncated log): one segment, read by streaming.
+        None => vec![Segment::WHOLE],
+    };
+    let mut summary = Summary::default();
+    let batch = rayon::current_num_threads().max(1);
+    let mut bar = Progress::new("reconstruct", true);
+    let mut done = 0u64;
+    let total = plan.len() as u64;
+    let groups: Vec<&[Segment]> = plan.chunks(batch).collect();
+    // What the last batch read of this batch's span (its margins overlap): the end of
+    // the last read, and the samples and solutions from this batch's start.
+    let mut carried: Option<(Timestamp, Vec<GyroSample>, Vec<StarCameraSolution>)> = None;
+    for (g, group) in groups.iter().enumerate() {
+        let reading = Instant::now();
+        // The batch's span, each chunk read once; the first batch from the start of the
+        // file and the last to its end, so that every solution is read.
+        let first_batch = g == 0;
+        let last_batch = g + 1 == groups.len();
+        let from = if first_batch {
+            Timestamp::from_nanos(0)
+        } else {
+            group[0].span.0
+        };
+        let to = if last_batch {
+            Timestamp::from_nanos(u64::MAX)
+        } else {
+            group[group.len() - 1].span.1
+        };
+        let (gyro, batch_fixes) = match carried.take() {
+            // Only the part not read yet; the lists join in time order (all the carried
+            // times ≤ read_to < all the new ones).
+            Some((read_to, mut gyro, mut fixes)) if read_to < to => {
+                let rest = (Timestamp::from_nanos(read_to.as_nanos() + 1), to);
+                let (more_gyro, more_fixes) = flight.read_batch(gyro_topic, &sources, rest)?;
+                gyro.extend(more_gyro);
+                fixes.extend(more_fixes);
+                (gyro, fixes)
+            }
+            _ => flight.read_batch(gyro_topic, &sources, (from, to))?,
+        };
+        // Each solution counted by one batch: the one whose cores hold it (the first
+        // batch also those before, the last those after).
+        let own_from = if first_batch { from } else { group[0].core.0 };
+        let own_to = group[group.len() - 1].core.1;
+        summary.solutions += batch_fixes
+            .iter()
+            .filter(|f| f.t >= own_from && (last_batch || f.t < own_to))
+            .count();
+        timing.read_s += reading.elapsed().as_secs_f64();
+        let filtering = Instant::now();
+        let results = filter_batch(
+            flight.path(),
+            group,
+            &gyro,
+            &batch_fixes,
+            &model,
+            &filter_config,
+        );
+        if let Some(next) = groups.get(g + 1) {
+            let next_from = next[0].span.0;
+            if next_from <= to {
+                let a = gyro.partition_point(|s| s.t < next_from);
+                let fixes = batch_fixes.iter().filter(|f| f.t >= next_from).copied();
+                carried = Some((to, gyro[a..].to_vec(), fixes.collect()));
+            }
+        }
+        drop(gyro);
+        timing.filter_s += filtering.elapsed().as_secs_f64();
+        let writing = Instant::now();
+        for result in results {
+            let r = result?;
+            summary.samples += r.averaged.len();
+            summary.solutions_used += r.residuals.iter().filter(|x| !x.rejected).count();
+            summary.rejected += r.residuals.iter().filter(|x| x.rejected).count();
+            summary.gaps += r.gaps.len();
+            summary.restarts += r.gaps.iter().filter(|g| g.restarted).count();
+            report(flight.path(), &r);
+            consume(r)?;
+        }
+        timing.write_s += writing.elapsed().as_secs_f64();
+        done += group.len() as u64;
+        bar.update(done, total);
+    }
+    bar.finish();
+    if summary.solutions == 0 {
+        // Without a fix there is no absolute attitude to integrate from.
+        return Err(Error::NoMessages {
+            path: flight.path().to_path_buf(),
+            topic: sources
+                .iter()
+                .map(|s| s.topic.clone())
+                .collect::<Vec<_>>()
+                .join(", "),
+            need: "a reconstruction needs star-camera solutions to start from".into(),
+        });
+    }
+    if summary.solutions >= 4 && summary.rejected * 2 > summary.solutions {
+        eprintln!(
+            "warning: {}: {} of {} solutions were rejected by the gate: the gyro orientation angles are probably not calibrated (give them in --config, or calibrate)",
+            flight.path().display(),
+            summary.rejected,
+            summary.solutions
+        );
+    }
+    summary.timing = timing;
+    Ok(Run {
+        summary,
+        resolved,
+        filter_config,
+    })
+}
+
+/// The segments of one batch, filtered in parallel: each result in the batch's order.
+fn filter_batch(
+    path: &Path,
+    group: &[Segment],
+    gyro: &[GyroSample],
+    fixes: &[StarCameraSolution],
+    model: &GyroModel,
+    config: &FilterConfig,
+) -> Vec<Result<Reconstruction>> {
+    use rayon::prelude::*;
+    group
+        .par_iter()
+        .map(|segment| {
+            reconstruct_segment(gyro, fixes, model, config, segment)
+                .map_err(|e| filter_error(path, e))
+        })
+        .collect()
+}
+
+/// [`reconstruct`] with the segments joined into one reconstruction in memory (for a
+/// flight that fits: tests, benchmarks, scripts).
+pub fn reconstruct_in_memory(
+    flight: &Flight,
+    options: &ReconstructOptions,
+) -> Result<(Reconstruction, Run)> {
+    let mut all = Reconstruction::default();
+    let run = reconstruct(flight, options, Instant::now(), &mut |r| {
+        all.averaged.extend(r.averaged);
+        all.forward.extend(r.forward);
+        all.backward.extend(r.backward);
+        all.bias_forward.extend(r.bias_forward);
+        all.bias_backward.extend(r.bias_backward);
+        all.residuals.extend(r.residuals);
+        all.gaps.extend(r.gaps);
+        all.rejections.extend(r.rejections);
+        Ok(())
+    })?;
+    Ok((all, run))
+}
+
+/// Tells about restarts and rejections on stderr.
+fn report(path: &Path, r: &Reconstruction) {
+    for gap in r.gaps.iter().filter(|g| g.restarted) {
+        eprintln!(
+            "warning: {}: gyro gap of {:.1} s from {}: the filter restarted after it",
+            path.display(),
+            gap.duration_s,
+            gap.start
+        );
+    }
+    for gap in r.gaps.iter().filter(|g| !g.restarted) {
+        eprintln!(
+            "note: {}: gyro gap of {:.2} s from {}, propagated across",
+            path.display(),
+            gap.duration_s,
+            gap.start
+        );
+    }
+    for x in &r.rejections {
+        eprintln!(
+            "note: solution of camera {} at {} rejected by the {:?} gate (χ² {:.1})",
+            x.camera, x.t, x.pass, x.chi2
+        );
+    }
+}
