@@ -12,10 +12,19 @@
 //! - time is integer nanoseconds since the Unix epoch ([`model::time::Timestamp`]);
 //! - messages carry SI units with the unit in the field name.
 //!
-//! Module map:
-//! - [`model`]: time, units, attitude, kinematics (eq. 1), gyro geometry — plain numbers;
-//! - [`io`]: message wire types, schemas, topics, the MCAP writer and readers;
-//! - [`cli`]: one module per subcommand.
+//! Module map, in layers that look only down (`docs/architecture.md`):
+//! `model` ← `io` ← `sim`, `filter`, `calib`, `eval`, `realtime` ← `pipeline` ← `cli`.
+//! - [`model`]: time, units, attitude, kinematics (eq. 1), gyro geometry, astronomy, the
+//!   sensors' readings as domain values — plain numbers;
+//! - [`io`]: message wire types, schemas, topics, records, the MCAP writer and readers,
+//!   and the one validated conversion of each input message into its domain value;
+//! - [`sim`]: the simulated flight (parent pointing, gyros, star cameras, coarse sensors);
+//! - [`filter`]: the UKF, its forward/backward passes and average, the segment planner;
+//! - [`calib`]: the Levenberg–Marquardt fit of the orientation angles, and its report;
+//! - [`eval`]: the paper's three methods and appendix theory, Allan deviation, figures;
+//! - [`realtime`]: the causal in-flight estimate from all sensors;
+//! - [`pipeline`]: what the commands do, over validated options;
+//! - [`cli`]: one module per subcommand: arguments and printing.
 
 pub mod calib;
 pub mod cli;

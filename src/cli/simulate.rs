@@ -5,28 +5,13 @@
 //! gyrostar simulate --preset NAME --print-config
 //! ```
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
+use crate::cli::print_json;
 use crate::error::{Error, Result};
-use crate::io::messages::{
-    AttitudeMsg, CoarseReadingMsg, FoxgloveQuaternion, FoxgloveVector3, FrameTransformMsg,
-    GpsPositionMsg, GyroBiasTruthMsg, GyroRatesMsg, HorizontalAttitudeMsg, LocationFixMsg,
-    StarCameraSolutionMsg, StarCameraTriggerMsg,
-};
-use crate::io::metadata;
-use crate::io::topics::{self, GyroBoxId};
-use crate::io::writer::{Channel, WriterOptions};
-use crate::io::{LogFile, LogWriter, Provenance};
-use crate::model::astro::{HorizontalPointing, Observer};
-use crate::model::attitude::Attitude;
-use crate::model::sensor::CoarseReading;
-use crate::model::time::Timestamp;
-use crate::model::units::rad_to_deg;
-use crate::pipeline::progress::Progress;
-use crate::sim::config::{DEFAULT_PRESET, SimConfig, parse_duration_s};
-use crate::sim::flight::{FlightSink, SimInputs, simulate};
-use crate::sim::recorded::{RecordedAttitude, ReplayedTriggers};
-use crate::sim::star_camera::Solution;
+use crate::io::Provenance;
+use crate::io::topics;
+use crate::pipeline::simulate::{DEFAULT_PRESET, SimRequest, parse_duration_s, write_flight_with};
 
 /// Arguments of `gyrostar simulate`.
 #[derive(Debug, clap::Args)]
@@ -67,148 +52,33 @@ pub struct Args {
     pub triggers_from: Option<PathBuf>,
 }
 
-/// Reads the other logs the command was pointed at.
-fn read_inputs(args: &Args, config: &mut SimConfig) -> Result<SimInputs> {
-    let mut inputs = SimInputs::default();
-    if let Some(path) = &args.parent_from {
-        let log = LogFile::open(path)?;
-        let samples = log
-            .require_topic::<AttitudeMsg>(&args.topic, "give the attitude channel with --topic")?;
-        let attitudes: Vec<(Timestamp, Attitude)> = samples
-            .iter()
-            .map(|s| {
-                (
-                    s.log_time,
-                    Attitude::new(s.message.ra_rad, s.message.dec_rad, s.message.roll_rad),
-                )
-            })
-            .collect();
-        if let Some((t, _)) = attitudes.iter().find(|(_, a)| {
-            !(a.ra_rad.is_finite() && a.dec_rad.is_finite() && a.roll_rad.is_finite())
-        }) {
-            return Err(Error::InvalidValue {
-                path: path.clone(),
-                topic: args.topic.clone(),
-                log_time: *t,
-                field: "ra_rad/dec_rad/roll_rad".into(),
-                reason: "not finite".into(),
-            });
-        }
-        let recorded = RecordedAttitude::new(&attitudes, args.parent_smoothing_s)?;
-        let (first, last) = recorded.span();
-        config.start_utc = first.to_string();
-        let span_s = last.seconds_since(first);
-        config.duration_s = match args.duration {
-            Some(d) => d.min(span_s),
-            None => span_s,
-        };
-        inputs.parent = Some(recorded);
-    }
-    if let Some(path) = &args.triggers_from {
-        let log = LogFile::open(path)?;
-        let topics_present = log.topics()?;
-        let mut replays = Vec::new();
-        for camera in 0..config.star_cameras {
-            let topic = topics::star_camera_trigger(camera);
-            let times = if topics_present.contains(&topic) {
-                log.read_topic::<StarCameraTriggerMsg>(&topic, None)?
-                    .into_iter()
-                    .map(|s| s.log_time)
-                    .collect()
-            } else {
-                eprintln!(
-                    "warning: {}: no {topic}; camera {camera} takes no images",
-                    path.display()
-                );
-                Vec::new()
-            };
-            replays.push(ReplayedTriggers::new(times));
-        }
-        inputs.triggers = Some(replays);
-    }
-    config.validate()?;
-    Ok(inputs)
-}
-
-/// Builds the config: the preset, then the file's fields over it, then the flags.
-pub fn resolve_config(args: &Args) -> Result<SimConfig> {
-    let mut config = SimConfig::preset(&args.preset)?;
-    if let Some(path) = &args.config {
-        config = merge_config_file(&config, path)?;
-    }
-    if let Some(d) = args.duration {
-        config.duration_s = d;
-    }
-    if let Some(seed) = args.seed {
-        config.seed = seed;
-    }
-    config.validate()?;
-    Ok(config)
-}
-
-/// Applies a JSON file's fields over `base` (fields absent from the file keep the
-/// base's values), with errors naming the file and the field.
-pub fn merge_config_file(base: &SimConfig, path: &Path) -> Result<SimConfig> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let overlay: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Config {
-        field: path.display().to_string(),
-        reason: format!("not JSON: {e}"),
-    })?;
-    let mut merged = serde_json::to_value(base).map_err(|e| Error::Config {
-        field: "(config)".into(),
-        reason: e.to_string(),
-    })?;
-    merge_json(&mut merged, overlay);
-    let merged_text = merged.to_string();
-    let mut de = serde_json::Deserializer::from_str(&merged_text);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| Error::Config {
-        field: format!("{}: {}", path.display(), e.path()),
-        reason: e.into_inner().to_string(),
-    })
-}
-
-fn merge_json(base: &mut serde_json::Value, overlay: serde_json::Value) {
-    match (base, overlay) {
-        (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
-            for (key, value) in o {
-                // A motion of another kind replaces the motion whole.
-                let replace = key == "motion"
-                    && b.get(&key).and_then(|m| m.get("kind")) != value.get("kind")
-                    && value.get("kind").is_some();
-                match b.get_mut(&key) {
-                    Some(slot) if !replace => merge_json(slot, value),
-                    _ => {
-                        b.insert(key, value);
-                    }
-                }
-            }
-        }
-        (slot, value) => *slot = value,
-    }
-}
-
 /// Runs `gyrostar simulate`.
 pub fn run(args: &Args) -> Result<()> {
-    let mut config = resolve_config(args)?;
-    let sim_inputs = read_inputs(args, &mut config)?;
-    let config_json = serde_json::to_string_pretty(&config).unwrap_or_default();
+    let request = SimRequest {
+        preset: args.preset.clone(),
+        config_path: args.config.clone(),
+        duration_s: args.duration,
+        seed: args.seed,
+        parent_from: args.parent_from.clone(),
+        parent_topic: args.topic.clone(),
+        parent_smoothing_s: args.parent_smoothing_s,
+        triggers_from: args.triggers_from.clone(),
+    };
+    let (config, sim_inputs) = request.resolve()?;
     if args.print_config {
-        println!("{config_json}");
-        return Ok(());
+        return print_json(&config);
     }
+    let config_json = serde_json::to_string_pretty(&config).map_err(|e| Error::Config {
+        field: "config".into(),
+        reason: e.to_string(),
+    })?;
     let Some(output) = &args.output else {
         return Err(Error::Config {
             field: "--output".into(),
             reason: "required".into(),
         });
     };
-    let inputs: Vec<&Path> = args
-        .config
-        .iter()
-        .chain(&args.parent_from)
-        .chain(&args.triggers_from)
-        .map(PathBuf::as_path)
-        .collect();
+    let inputs = request.input_paths();
     let started = std::time::Instant::now();
     let provenance = Provenance::from_env(config_json, Some(config.seed));
     let summary = write_flight_with(&config, sim_inputs, output, &inputs, provenance, true)?;
@@ -241,243 +111,3 @@ pub fn run(args: &Args) -> Result<()> {
     Ok(())
 }
 
-/// Simulates `config` into the MCAP file `output`.
-pub fn write_flight(
-    config: &SimConfig,
-    output: &Path,
-    inputs: &[&Path],
-    provenance: Provenance,
-    show_progress: bool,
-) -> Result<crate::sim::flight::SimSummary> {
-    write_flight_with(
-        config,
-        SimInputs::default(),
-        output,
-        inputs,
-        provenance,
-        show_progress,
-    )
-}
-
-/// As [`write_flight`], with a recorded parent or recorded triggers.
-pub fn write_flight_with(
-    config: &SimConfig,
-    sim_inputs: SimInputs,
-    output: &Path,
-    inputs: &[&Path],
-    provenance: Provenance,
-    show_progress: bool,
-) -> Result<crate::sim::flight::SimSummary> {
-    let options = WriterOptions {
-        zstd_level: config.output.zstd_level,
-        ..WriterOptions::default()
-    };
-    let mut log = LogWriter::create_with(output, inputs, provenance, options)?;
-    let mut sink = McapSink::new(&mut log, config.output.tf_every_samples)?;
-    let mut bar = Progress::new("simulate", show_progress);
-    let (summary, records) = simulate(config, sim_inputs, &mut sink, &mut |done, total| {
-        bar.update(done, total)
-    })?;
-    bar.finish();
-    drop(sink);
-    log.metadata(metadata::TRUTH, &records.truth)?;
-    log.metadata(metadata::INSTRUMENT, &records.instrument)?;
-    log.finish()?;
-    Ok(summary)
-}
-
-/// Writes the generator's messages to MCAP channels.
-struct McapSink<'a> {
-    log: &'a mut LogWriter,
-    tf_every: u64,
-    samples: u64,
-    truth: Channel<AttitudeMsg>,
-    horizontal: Channel<HorizontalAttitudeMsg>,
-    tf: Channel<FrameTransformMsg>,
-    gps: Channel<GpsPositionMsg>,
-    gps_fix: Channel<LocationFixMsg>,
-    gyro: [Option<Channel<GyroRatesMsg>>; 2],
-    bias: [Option<Channel<GyroBiasTruthMsg>>; 2],
-    triggers: Vec<Channel<StarCameraTriggerMsg>>,
-    solutions: Vec<Channel<StarCameraSolutionMsg>>,
-    coarse: std::collections::BTreeMap<String, Channel<CoarseReadingMsg>>,
-}
-
-fn box_index(id: GyroBoxId) -> usize {
-    match id {
-        GyroBoxId::A => 0,
-        GyroBoxId::B => 1,
-    }
-}
-
-impl<'a> McapSink<'a> {
-    fn new(log: &'a mut LogWriter, tf_every: u64) -> Result<Self> {
-        Ok(McapSink {
-            truth: log.channel(topics::TRUTH_ATTITUDE)?,
-            horizontal: log.channel(topics::TRUTH_HORIZONTAL)?,
-            tf: log.channel(topics::TF)?,
-            gps: log.channel(topics::GPS)?,
-            gps_fix: log.channel(topics::GPS_FIX)?,
-            gyro: [None, None],
-            bias: [None, None],
-            triggers: Vec::new(),
-            solutions: Vec::new(),
-            coarse: Default::default(),
-            log,
-            tf_every,
-            samples: 0,
-        })
-    }
-
-    fn camera_channels(&mut self, camera: u32) -> Result<()> {
-        while self.triggers.len() <= camera as usize {
-            let n = self.triggers.len() as u32;
-            self.triggers
-                .push(self.log.channel(&topics::star_camera_trigger(n))?);
-            self.solutions
-                .push(self.log.channel(&topics::star_camera_solution(n))?);
-        }
-        Ok(())
-    }
-}
-
-impl FlightSink for McapSink<'_> {
-    fn truth_attitude(&mut self, t: Timestamp, a: &Attitude) -> Result<()> {
-        let msg = AttitudeMsg {
-            ra_rad: a.ra_rad,
-            dec_rad: a.dec_rad,
-            roll_rad: a.roll_rad,
-        };
-        self.log.write(&mut self.truth, t, t, &msg)?;
-        if self.samples.is_multiple_of(self.tf_every) {
-            let q = a.to_quaternion();
-            let tf = FrameTransformMsg {
-                timestamp: t.into(),
-                parent_frame_id: "equatorial".into(),
-                child_frame_id: "truth".into(),
-                translation: FoxgloveVector3::default(),
-                rotation: FoxgloveQuaternion {
-                    x: q.i,
-                    y: q.j,
-                    z: q.k,
-                    w: q.w,
-                },
-            };
-            self.log.write(&mut self.tf, t, t, &tf)?;
-        }
-        self.samples += 1;
-        Ok(())
-    }
-
-    fn truth_horizontal(&mut self, t: Timestamp, p: &HorizontalPointing) -> Result<()> {
-        let msg = HorizontalAttitudeMsg {
-            az_rad: p.az_rad,
-            el_rad: p.el_rad,
-            roll_rad: Some(p.roll_rad),
-        };
-        self.log.write(&mut self.horizontal, t, t, &msg)
-    }
-
-    fn truth_bias(&mut self, id: GyroBoxId, t: Timestamp, bias_rad_s: [f64; 3]) -> Result<()> {
-        let i = box_index(id);
-        if self.bias[i].is_none() {
-            self.bias[i] = Some(self.log.channel(topics::truth_gyro_bias(id))?);
-        }
-        match self.bias[i].as_mut() {
-            Some(ch) => self.log.write(ch, t, t, &GyroBiasTruthMsg { bias_rad_s }),
-            None => Ok(()),
-        }
-    }
-
-    fn gyro(&mut self, id: GyroBoxId, t: Timestamp, rate_rad_s: [f64; 3]) -> Result<()> {
-        let i = box_index(id);
-        if self.gyro[i].is_none() {
-            self.gyro[i] = Some(self.log.channel(topics::gyro(id))?);
-        }
-        match self.gyro[i].as_mut() {
-            Some(ch) => self.log.write(ch, t, t, &GyroRatesMsg { rate_rad_s }),
-            None => Ok(()),
-        }
-    }
-
-    fn gps(&mut self, t: Timestamp, o: &Observer) -> Result<()> {
-        let (lat_deg, lon_deg, alt_m) = (rad_to_deg(o.lat_rad), rad_to_deg(o.lon_rad), o.alt_m);
-        self.log.write(
-            &mut self.gps,
-            t,
-            t,
-            &GpsPositionMsg {
-                lat_deg,
-                lon_deg,
-                alt_m,
-            },
-        )?;
-        let fix = LocationFixMsg {
-            timestamp: t.into(),
-            frame_id: "gondola".into(),
-            latitude: lat_deg,
-            longitude: lon_deg,
-            altitude: alt_m,
-            position_covariance: [0.0; 9],
-            position_covariance_type: 0,
-        };
-        self.log.write(&mut self.gps_fix, t, t, &fix)
-    }
-
-    fn trigger(
-        &mut self,
-        t: Timestamp,
-        camera: u32,
-        exposure_s: f64,
-        solved: bool,
-        reason: &str,
-    ) -> Result<()> {
-        self.camera_channels(camera)?;
-        let msg = StarCameraTriggerMsg {
-            camera,
-            exposure_s,
-            solved,
-            reason: reason.to_string(),
-        };
-        self.log
-            .write(&mut self.triggers[camera as usize], t, t, &msg)
-    }
-
-    fn solution(
-        &mut self,
-        t: Timestamp,
-        publish: Timestamp,
-        camera: u32,
-        s: &Solution,
-    ) -> Result<()> {
-        self.camera_channels(camera)?;
-        let msg = StarCameraSolutionMsg {
-            camera,
-            ra_rad: s.attitude.ra_rad,
-            dec_rad: s.attitude.dec_rad,
-            roll_rad: s.attitude.roll_rad,
-            sigma_ra_rad: s.sigma_ra_rad,
-            sigma_dec_rad: s.sigma_dec_rad,
-            sigma_roll_rad: s.sigma_roll_rad,
-            exposure_s: None,
-        };
-        self.log
-            .write(&mut self.solutions[camera as usize], t, publish, &msg)
-    }
-
-    fn coarse(&mut self, t: Timestamp, sensor: &str, r: &CoarseReading) -> Result<()> {
-        if !self.coarse.contains_key(sensor) {
-            let ch = self.log.channel(&format!("/coarse/{sensor}"))?;
-            self.coarse.insert(sensor.to_string(), ch);
-        }
-        let msg = CoarseReadingMsg {
-            az_rad: r.az_rad,
-            el_rad: r.el_rad,
-            valid: r.valid,
-        };
-        match self.coarse.get_mut(sensor) {
-            Some(ch) => self.log.write(ch, t, t, &msg),
-            None => Ok(()),
-        }
-    }
-}

@@ -10,12 +10,16 @@
 //! - [`reconstruct`](mod@reconstruct): the segmented forward/backward filter over a flight;
 //! - [`reconstruction_log`]: a reconstruction written as MCAP, streamed;
 //! - [`calibrate`](mod@calibrate): the orientation-angle fit over a flight;
+//! - [`realtime`](mod@realtime): the causal in-flight estimate over a flight, and its report;
+//! - [`simulate`](mod@simulate): a simulated flight written as MCAP;
 //! - [`progress`]: the progress bar of long steps.
 
 pub mod calibrate;
 pub mod config;
 pub mod flight;
 pub mod progress;
+pub mod realtime;
+pub mod simulate;
 pub mod reconstruct;
 pub mod reconstruction_log;
 

@@ -5,7 +5,7 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use gyrostar::cli::simulate::write_flight;
+use gyrostar::pipeline::simulate::write_flight;
 use gyrostar::io::messages::{AttitudeEstimateMsg, AttitudeMsg, ResidualMsg};
 use gyrostar::io::{LogFile, LogWriter, Provenance, topics};
 use gyrostar::model::units::{rad_to_arcsec, wrap_pi};

@@ -14,7 +14,7 @@
 use std::path::Path;
 
 use gyrostar::cli::evaluate::{Args, evaluate_logs};
-use gyrostar::cli::simulate::write_flight;
+use gyrostar::pipeline::simulate::write_flight;
 use gyrostar::eval::star_camera::GrowthModel;
 use gyrostar::io::messages::{
     AttitudeEstimateMsg, AttitudeMsg, ResidualMsg, StarCameraSolutionMsg,

@@ -6,8 +6,8 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
-use gyrostar::cli::realtime::{load_inputs, read_preflight, read_truth};
-use gyrostar::cli::simulate::write_flight;
+use gyrostar::pipeline::realtime::{load_inputs, read_preflight, read_truth};
+use gyrostar::pipeline::simulate::write_flight;
 use gyrostar::io::messages::{RealtimeAttitudeMsg, RealtimeSensorMsg};
 use gyrostar::io::{LogFile, Provenance, topics};
 use gyrostar::model::time::Timestamp;
