@@ -7,12 +7,11 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::calib::CalibrationReport;
 use crate::cli::{FlightArgs, print_json};
 use crate::error::{Error, Result};
 use crate::io::writer::{refuse_inputs, write_file};
 use crate::model::units::{rad_to_arcmin, rad_to_deg};
-use crate::pipeline::{self, FitExtra, Flight};
+use crate::pipeline::{self, CalibrationReport, FitExtra, Flight};
 
 /// Arguments of `gyrostar calibrate`.
 #[derive(Debug, clap::Args)]

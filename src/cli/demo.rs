@@ -2,16 +2,17 @@
 //! default — simulate a 2 h full-noise LD flight, calibrate and reconstruct it, evaluate
 //! it against the paper, and say how to open the logs in Foxglove.
 //!
-//! Each step runs the same subcommand a user would type, so the demo is also a worked
-//! example of the command line; the commands are printed as they run.
+//! Each step runs the same subcommand a user would type (its `run`, on the arguments
+//! that command line parses to), so the demo is also a worked example of the command
+//! line; the commands are printed as they run.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
-use clap::Parser;
-
-use crate::cli::{Cli, run};
+use crate::cli::{FlightArgs, evaluate, reconstruct, simulate};
 use crate::error::{Error, Result};
-use crate::sim::config::parse_duration_s;
+use crate::io::topics::{self, GyroBoxId};
+use crate::pipeline::CameraChoice;
+use crate::pipeline::simulate::parse_duration_s;
 
 /// Arguments of `gyrostar demo`.
 #[derive(Debug, clap::Args)]
@@ -27,34 +28,26 @@ pub struct Args {
     pub seed: u64,
 }
 
-fn step(what: &str, args: &[String]) -> Result<()> {
-    eprintln!("\n== {what}\n$ gyrostar {}", args[1..].join(" "));
-    let cli = Cli::try_parse_from(args).map_err(|e| Error::Config {
-        field: "demo".into(),
-        reason: e.to_string(),
-    })?;
-    run(cli)
+/// Says what the step does and the command line a user would type for it.
+fn announce(what: &str, command: &[&str]) {
+    eprintln!("\n== {what}\n$ gyrostar {}", command.join(" "));
 }
 
-fn path(dir: &Path, name: &str) -> String {
-    dir.join(name).display().to_string()
-}
-
-/// Runs the demo.
+/// Runs the demo: each step is the subcommand's own `run` on the arguments shown.
 pub fn run_demo(args: &Args) -> Result<()> {
     std::fs::create_dir_all(&args.out).map_err(|e| Error::io(&args.out, e))?;
     let started = std::time::Instant::now();
-    let flight = path(&args.out, "flight.mcap");
-    let recon = path(&args.out, "recon.mcap");
-    let report = path(&args.out, "report.json");
-    let plots = path(&args.out, "plots");
-    let s = |v: &[&str]| v.iter().map(|x| x.to_string()).collect::<Vec<_>>();
-    let duration = format!("{}", args.duration);
-    let seed = args.seed.to_string();
-    step(
+    let flight = args.out.join("flight.mcap");
+    let recon = args.out.join("recon.mcap");
+    let report = args.out.join("report.json");
+    let plots = args.out.join("plots");
+    let (flight_s, recon_s) = (flight.display().to_string(), recon.display().to_string());
+    let (report_s, plots_s) = (report.display().to_string(), plots.display().to_string());
+    let (duration, seed) = (args.duration.to_string(), args.seed.to_string());
+
+    announce(
         "simulate a full-noise LD flight (paper §5)",
-        &s(&[
-            "gyrostar",
+        &[
             "simulate",
             "--preset",
             "full-noise",
@@ -63,36 +56,72 @@ pub fn run_demo(args: &Args) -> Result<()> {
             "--seed",
             &seed,
             "-o",
-            &flight,
-        ]),
-    )?;
-    step(
+            &flight_s,
+        ],
+    );
+    simulate::run(&simulate::Args {
+        preset: "full-noise".into(),
+        config: None,
+        duration: Some(args.duration),
+        seed: Some(args.seed),
+        output: Some(flight.clone()),
+        print_config: false,
+        json: false,
+        parent_from: None,
+        topic: topics::RECONSTRUCTION_ATTITUDE.into(),
+        parent_smoothing_s: 0.5,
+        triggers_from: None,
+    })?;
+
+    announce(
         "calibrate the gyro angles and reconstruct (paper §3–4)",
-        &s(&[
-            "gyrostar",
-            "reconstruct",
-            &flight,
-            "--calibrate",
-            "-o",
-            &recon,
-        ]),
-    )?;
-    step(
+        &["reconstruct", &flight_s, "--calibrate", "-o", &recon_s],
+    );
+    reconstruct::run(&reconstruct::Args {
+        common: FlightArgs {
+            flight: flight.clone(),
+            config: None,
+            gyro_box: GyroBoxId::A,
+            camera: CameraChoice::Zero,
+            threads: None,
+            json: false,
+        },
+        output: recon.clone(),
+        full_rate: false,
+        calibrate: true,
+        fit: Vec::new(),
+    })?;
+
+    announce(
         "evaluate by the paper's three methods (paper §7)",
-        &s(&[
-            "gyrostar",
+        &[
             "evaluate",
-            &recon,
+            &recon_s,
             "--truth",
-            &flight,
+            &flight_s,
             "--throw-tolerance",
             "5",
             "--json",
-            &report,
+            &report_s,
             "--plots",
-            &plots,
-        ]),
-    )?;
+            &plots_s,
+        ],
+    );
+    evaluate::run(&evaluate::Args {
+        recon,
+        truth: Some(flight),
+        throw_s: 40.0,
+        throw_tolerance_s: 5.0,
+        warm_up_s: 120.0,
+        bin_width_s: 2.5,
+        min_per_bin: 3,
+        hits_per_pixel: 1600.0,
+        consecutive_hits: 53.0,
+        gyro_box: GyroBoxId::A,
+        json: Some(report),
+        plots: Some(plots),
+        output: None,
+    })?;
     println!(
         "\nDone in {:.0} s. In {}:\n  flight.mcap  the simulated flight (truth, gyros, star cameras, coarse sensors)\n  recon.mcap   the reconstruction (attitude, passes, biases, residuals, /tf)\n  report.json  the figures above; plots/ the paper's figures 7–10\n\nOpen the logs in Foxglove: File → Open local file → flight.mcap and recon.mcap,\nthen Layouts → Import from file → tools/foxglove-layout.json (README: Opening a log in Foxglove).",
         started.elapsed().as_secs_f64(),

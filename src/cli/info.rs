@@ -2,15 +2,12 @@
 //! rates, time span and the largest gap per channel, metadata and attachments.
 //! `--json` gives the same as one JSON document.
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use serde::Serialize;
-
+use crate::cli::print_json;
 use crate::error::Result;
 use crate::io::LogFile;
-use crate::io::metadata::Record;
-use crate::model::time::Timestamp;
+use crate::io::inspect::{LogInfo, inspect};
 
 /// Arguments of `gyrostar info`.
 #[derive(Debug, clap::Args)]
@@ -22,218 +19,6 @@ pub struct Args {
     pub json: bool,
 }
 
-/// One channel's statistics.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct ChannelInfo {
-    pub topic: String,
-    pub schema: String,
-    pub schema_encoding: String,
-    pub message_encoding: String,
-    pub messages: u64,
-    pub start: Option<String>,
-    pub end: Option<String>,
-    pub duration_s: f64,
-    /// Mean rate, (messages − 1) / duration.
-    pub rate_hz: Option<f64>,
-    /// The largest interval between consecutive messages.
-    pub largest_gap_s: Option<f64>,
-    /// Where that gap starts.
-    pub largest_gap_at: Option<String>,
-    /// Messages whose log time is earlier than the one before on the channel.
-    pub out_of_order: u64,
-}
-
-/// What `info` reports about a file.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct LogInfo {
-    pub file: String,
-    pub library: String,
-    pub profile: String,
-    pub complete: bool,
-    pub warning: Option<String>,
-    pub messages: u64,
-    pub start: Option<String>,
-    pub end: Option<String>,
-    pub start_ns: Option<u64>,
-    pub end_ns: Option<u64>,
-    pub duration_s: f64,
-    pub chunks: usize,
-    pub compression: BTreeMap<String, usize>,
-    pub compressed_bytes: u64,
-    pub uncompressed_bytes: u64,
-    pub channels: Vec<ChannelInfo>,
-    pub metadata: Vec<MetadataInfo>,
-    pub attachments: Vec<AttachmentInfo>,
-}
-
-/// A metadata record.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct MetadataInfo {
-    pub name: String,
-    pub record: Record,
-}
-
-/// An attachment.
-#[derive(Clone, Debug, Serialize, PartialEq)]
-pub struct AttachmentInfo {
-    pub name: String,
-    pub media_type: String,
-    pub bytes: u64,
-}
-
-#[derive(Default)]
-struct Accumulator {
-    schema: String,
-    schema_encoding: String,
-    message_encoding: String,
-    messages: u64,
-    first: Option<Timestamp>,
-    last: Option<Timestamp>,
-    gap: Option<(u64, Timestamp)>,
-    out_of_order: u64,
-}
-
-/// Reads the whole file once and gathers [`LogInfo`].
-pub fn inspect(log: &LogFile) -> Result<LogInfo> {
-    let mut per_topic: BTreeMap<String, Accumulator> = BTreeMap::new();
-    let report = log.for_each_message(|m| {
-        let acc = per_topic.entry(m.topic().to_string()).or_default();
-        if acc.messages == 0 {
-            acc.schema = m.schema_name().to_string();
-            acc.schema_encoding = m
-                .channel
-                .schema
-                .as_ref()
-                .map(|s| s.encoding.clone())
-                .unwrap_or_default();
-            acc.message_encoding = m.channel.message_encoding.clone();
-        }
-        acc.messages += 1;
-        match acc.last {
-            Some(last) if m.log_time < last => acc.out_of_order += 1,
-            Some(last) => {
-                let gap_ns = m.log_time.as_nanos() - last.as_nanos();
-                if acc.gap.is_none_or(|(g, _)| gap_ns > g) {
-                    acc.gap = Some((gap_ns, last));
-                }
-            }
-            None => {}
-        }
-        acc.first = Some(acc.first.map_or(m.log_time, |f| f.min(m.log_time)));
-        acc.last = Some(acc.last.map_or(m.log_time, |l| l.max(m.log_time)));
-        Ok(())
-    })?;
-    // Channels declared but without messages still show, from the summary.
-    if let Some(summary) = log.summary() {
-        for channel in summary.channels.values() {
-            let acc = per_topic.entry(channel.topic.clone()).or_default();
-            if acc.messages == 0 {
-                acc.schema = channel
-                    .schema
-                    .as_ref()
-                    .map(|s| s.name.clone())
-                    .unwrap_or_default();
-                acc.message_encoding = channel.message_encoding.clone();
-            }
-        }
-    }
-
-    let mut channels = Vec::new();
-    let (mut start, mut end): (Option<Timestamp>, Option<Timestamp>) = (None, None);
-    for (topic, acc) in per_topic {
-        let duration_s = match (acc.first, acc.last) {
-            (Some(f), Some(l)) => l.seconds_since(f),
-            _ => 0.0,
-        };
-        if let Some(f) = acc.first {
-            start = Some(start.map_or(f, |s| s.min(f)));
-        }
-        if let Some(l) = acc.last {
-            end = Some(end.map_or(l, |e| e.max(l)));
-        }
-        channels.push(ChannelInfo {
-            topic,
-            schema: acc.schema,
-            schema_encoding: acc.schema_encoding,
-            message_encoding: acc.message_encoding,
-            messages: acc.messages,
-            start: acc.first.map(|t| t.to_string()),
-            end: acc.last.map(|t| t.to_string()),
-            duration_s,
-            rate_hz: (acc.messages > 1 && duration_s > 0.0)
-                .then(|| (acc.messages - 1) as f64 / duration_s),
-            largest_gap_s: acc.gap.map(|(g, _)| g as f64 * 1e-9),
-            largest_gap_at: acc.gap.map(|(_, t)| t.to_string()),
-            out_of_order: acc.out_of_order,
-        });
-    }
-
-    let (library, profile) = header(log);
-    let mut compression = BTreeMap::new();
-    let (mut compressed_bytes, mut uncompressed_bytes, mut chunks) = (0, 0, 0);
-    if let Some(summary) = log.summary() {
-        for index in &summary.chunk_indexes {
-            chunks += 1;
-            let name = if index.compression.is_empty() {
-                "none".to_string()
-            } else {
-                index.compression.clone()
-            };
-            *compression.entry(name).or_insert(0) += 1;
-            compressed_bytes += index.compressed_size;
-            uncompressed_bytes += index.uncompressed_size;
-        }
-    }
-    let metadata = log
-        .metadata_records()?
-        .into_iter()
-        .map(|(name, record)| MetadataInfo { name, record })
-        .collect();
-    let attachments = log
-        .attachments()?
-        .into_iter()
-        .map(|(name, media_type, bytes)| AttachmentInfo {
-            name,
-            media_type,
-            bytes,
-        })
-        .collect();
-    Ok(LogInfo {
-        file: log.path().display().to_string(),
-        library,
-        profile,
-        complete: log.is_complete(),
-        warning: report.truncated,
-        messages: report.messages,
-        start: start.map(|t| t.to_string()),
-        end: end.map(|t| t.to_string()),
-        start_ns: start.map(Timestamp::as_nanos),
-        end_ns: end.map(Timestamp::as_nanos),
-        duration_s: match (start, end) {
-            (Some(s), Some(e)) => e.seconds_since(s),
-            _ => 0.0,
-        },
-        chunks,
-        compression,
-        compressed_bytes,
-        uncompressed_bytes,
-        channels,
-        metadata,
-        attachments,
-    })
-}
-
-/// The header record's library and profile.
-fn header(log: &LogFile) -> (String, String) {
-    let options = mcap::read::Options::IgnoreEndMagic.into();
-    if let Ok(mut reader) = mcap::read::LinearReader::new_with_options(log.bytes(), options)
-        && let Some(Ok(mcap::records::Record::Header(h))) = reader.next()
-    {
-        return (h.library, h.profile);
-    }
-    (String::new(), String::new())
-}
-
 /// Runs `gyrostar info`.
 pub fn run(args: &Args) -> Result<()> {
     let log = LogFile::open(&args.file)?;
@@ -242,8 +27,7 @@ pub fn run(args: &Args) -> Result<()> {
         eprintln!("warning: {warning}");
     }
     if args.json {
-        let text = serde_json::to_string_pretty(&info).unwrap_or_default();
-        println!("{text}");
+        print_json(&info)?;
     } else {
         print!("{}", render(&info));
     }

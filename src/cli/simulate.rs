@@ -110,4 +110,3 @@ pub fn run(args: &Args) -> Result<()> {
     }
     Ok(())
 }
-

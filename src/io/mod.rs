@@ -2,6 +2,7 @@
 //! topic catalogue, metadata records, and the MCAP writer and readers.
 
 pub mod convert;
+pub mod inspect;
 pub mod instrument;
 pub mod messages;
 pub mod metadata;

@@ -12,17 +12,24 @@
 //! - [`calibrate`](mod@calibrate): the orientation-angle fit over a flight;
 //! - [`realtime`](mod@realtime): the causal in-flight estimate over a flight, and its report;
 //! - [`simulate`](mod@simulate): a simulated flight written as MCAP;
+//! - [`allan`](mod@allan): the Allan deviation of gyro channels;
+//! - [`evaluate`](mod@evaluate): the paper's three methods on a reconstruction, and their outputs;
+//! - [`example`]: the deterministic format-example log;
 //! - [`progress`]: the progress bar of long steps.
 
+pub mod allan;
 pub mod calibrate;
 pub mod config;
+pub mod evaluate;
+pub mod example;
 pub mod flight;
 pub mod progress;
 pub mod realtime;
-pub mod simulate;
 pub mod reconstruct;
 pub mod reconstruction_log;
+pub mod simulate;
 
+pub use crate::calib::CalibrationReport;
 pub use calibrate::{Fitted, calibrate};
 pub use config::{CameraChoice, FitExtra, ReconstructConfig, ResolvedBox, resolve_box};
 pub use flight::Flight;

@@ -5,7 +5,6 @@
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
-pub use crate::sim::flight::SimSummary;
 use crate::io::messages::{
     AttitudeMsg, CoarseReadingMsg, FoxgloveQuaternion, FoxgloveVector3, FrameTransformMsg,
     GpsPositionMsg, GyroBiasTruthMsg, GyroRatesMsg, HorizontalAttitudeMsg, LocationFixMsg,
@@ -23,6 +22,7 @@ use crate::model::units::rad_to_deg;
 use crate::pipeline::progress::Progress;
 use crate::sim::config::SimConfig;
 pub use crate::sim::config::{DEFAULT_PRESET, SimConfig as Config, parse_duration_s};
+pub use crate::sim::flight::SimSummary;
 use crate::sim::flight::{FlightSink, SimInputs, simulate};
 use crate::sim::recorded::{RecordedAttitude, ReplayedTriggers};
 use crate::sim::star_camera::Solution;

@@ -5,10 +5,10 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use gyrostar::pipeline::simulate::write_flight;
 use gyrostar::io::messages::{AttitudeEstimateMsg, AttitudeMsg, ResidualMsg};
 use gyrostar::io::{LogFile, LogWriter, Provenance, topics};
 use gyrostar::model::units::{rad_to_arcsec, wrap_pi};
+use gyrostar::pipeline::simulate::write_flight;
 use gyrostar::sim::config::SimConfig;
 
 /// A fresh temporary directory, removed when dropped.
@@ -29,7 +29,7 @@ pub fn example_log(dir: &Path, name: &str, duration_s: f64) -> PathBuf {
         },
     )
     .expect("create log");
-    gyrostar::cli::example::write_example(&mut log, duration_s).expect("write example");
+    gyrostar::pipeline::example::write_example(&mut log, duration_s).expect("write example");
     log.finish().expect("finish log");
     path
 }

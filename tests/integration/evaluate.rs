@@ -13,8 +13,6 @@
 
 use std::path::Path;
 
-use gyrostar::cli::evaluate::{Args, evaluate_logs};
-use gyrostar::pipeline::simulate::write_flight;
 use gyrostar::eval::star_camera::GrowthModel;
 use gyrostar::io::messages::{
     AttitudeEstimateMsg, AttitudeMsg, ResidualMsg, StarCameraSolutionMsg,
@@ -23,6 +21,8 @@ use gyrostar::io::metadata;
 use gyrostar::io::{LogFile, LogWriter, Provenance, topics};
 use gyrostar::model::time::Timestamp;
 use gyrostar::model::units::{arcsec_to_rad, rad_to_arcsec};
+use gyrostar::pipeline::evaluate::{EvaluateRequest, evaluate_logs};
+use gyrostar::pipeline::simulate::write_flight;
 use gyrostar::sim::config::SimConfig;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
@@ -341,8 +341,8 @@ fn write_bias(flight: &LogFile, recon: &mut LogWriter, boundaries: &[Timestamp])
     }
 }
 
-fn args(recon: &Path, truth: Option<&Path>, tolerance_s: f64) -> Args {
-    Args {
+fn args(recon: &Path, truth: Option<&Path>, tolerance_s: f64) -> EvaluateRequest {
+    EvaluateRequest {
         recon: recon.to_path_buf(),
         truth: truth.map(Path::to_path_buf),
         throw_s: 40.0,
@@ -353,9 +353,6 @@ fn args(recon: &Path, truth: Option<&Path>, tolerance_s: f64) -> Args {
         hits_per_pixel: 1600.0,
         consecutive_hits: 53.0,
         gyro_box: gyrostar::io::topics::GyroBoxId::A,
-        json: None,
-        plots: None,
-        output: None,
     }
 }
 
@@ -848,11 +845,12 @@ fn write_the_figures_to_look_at() {
         ..Synthetic::default()
     };
     write_recon(&flight, &recon, &synthetic);
-    let mut a = args(&recon, Some(&flight), 5.0);
-    a.plots = Some(dir.clone());
-    a.json = Some(dir.join("report.json"));
-    a.output = Some(dir.join("eval.mcap"));
-    gyrostar::cli::evaluate::run(&a).expect("evaluate");
+    let a = args(&recon, Some(&flight), 5.0);
+    let outcome = evaluate_logs(&a).expect("evaluate");
+    gyrostar::pipeline::evaluate::write_plots(&dir, &a, &outcome).expect("plots");
+    gyrostar::pipeline::evaluate::write_report_json(&dir.join("report.json"), &a, &outcome)
+        .expect("report");
+    gyrostar::pipeline::evaluate::write_mcap(&dir.join("eval.mcap"), &a, &outcome).expect("-o");
     let report = allan_json(
         &flight,
         &[

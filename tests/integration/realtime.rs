@@ -6,11 +6,11 @@
 use std::path::Path;
 use std::sync::OnceLock;
 
-use gyrostar::pipeline::realtime::{load_inputs, read_preflight, read_truth};
-use gyrostar::pipeline::simulate::write_flight;
 use gyrostar::io::messages::{RealtimeAttitudeMsg, RealtimeSensorMsg};
 use gyrostar::io::{LogFile, Provenance, topics};
 use gyrostar::model::time::Timestamp;
+use gyrostar::pipeline::realtime::{load_inputs, read_preflight, read_truth};
+use gyrostar::pipeline::simulate::write_flight;
 use gyrostar::realtime::estimator::{Estimate, RealtimeEstimator, SensorId};
 use gyrostar::realtime::frame::GpsStatus;
 use gyrostar::realtime::replay::{FlightInputs, replay};
