@@ -1,5 +1,6 @@
 //! Gyro noise (paper eq. 2): white noise plus a power-law ("1/f") part, generated one
-//! sample at a time with bounded memory, and an estimator that fits eq. 2 back.
+//! sample at a time with bounded memory. The estimator that fits eq. 2 back to a series
+//! is test support (`power_law`, compiled for the tests only).
 //!
 //! The one-sided power spectral density of a gyro's noise is (paper eq. 2,
 //! conventions.md §2)
@@ -52,7 +53,6 @@
 //! to get 40″/s per output sample, which raises the random walk by the factor given in
 //! `sim::readout`).
 
-use nalgebra::{Complex, Matrix3, Vector3};
 use rand::{Rng, RngExt};
 use rand_distr::StandardNormal;
 use serde::{Deserialize, Serialize};
@@ -471,257 +471,13 @@ impl GyroNoise {
     }
 }
 
-/// Eq. 2 fitted to a time series by [`estimate_power_law`].
-#[derive(Copy, Clone, Debug, PartialEq)]
-pub struct PowerLawFit {
-    /// `n`, the white level's one-sided PSD, in the samples' units squared per Hz.
-    pub white_level: f64,
-    /// The knee frequency, Hz.
-    pub f_knee_hz: f64,
-    /// The power-law slope α.
-    pub alpha: f64,
-}
-
-impl PowerLawFit {
-    /// The per-sample σ of white noise of this level at `sample_rate_hz`, `√(n·f_s/2)`.
-    pub fn white_sigma_per_sample(&self, sample_rate_hz: f64) -> f64 {
-        (0.5 * self.white_level * sample_rate_hz).sqrt()
-    }
-}
-
-/// One log-spaced bin of an averaged periodogram.
-#[derive(Copy, Clone, Debug)]
-struct SpectrumBin {
-    /// Mean frequency of the periodogram values in the bin.
-    f_hz: f64,
-    /// Mean one-sided PSD.
-    psd: f64,
-    /// Number of periodogram values averaged (frequencies × segments).
-    count: f64,
-}
-
-/// Log bins per decade of the fit.
-const FIT_BINS_PER_DECADE: f64 = 10.0;
-/// The lowest periodogram index fitted: below it the Hann window's leakage biases a
-/// steep spectrum by more than 2 %.
-const FIT_FIRST_INDEX: usize = 6;
-
-/// Fits eq. 2, `P(f) = n·(1 + (f_knee/f)^α)`, to `samples` taken at `sample_rate_hz`.
-///
-/// Welch's method (Hann window, segments of the largest power of two ≤ N/4, half
-/// overlapping, each segment's mean removed; a radix-2 FFT), the periodogram averaged
-/// in bins of a tenth of a decade from the 6th frequency up to Nyquist, then a weighted
-/// Levenberg–Marquardt fit of `ln P` in `(ln n, ln f_knee, α)` with each bin weighted by
-/// its number of averaged values K (`ln` of a K-average has variance ≈ 1/K and bias
-/// ≈ −1/(2K), which is corrected). `None` for fewer than 256 samples, a rate that is not
-/// positive, or a fit that does not converge to finite values.
-pub fn estimate_power_law(samples: &[f64], sample_rate_hz: f64) -> Option<PowerLawFit> {
-    if samples.len() < 256 || !(sample_rate_hz.is_finite() && sample_rate_hz > 0.0) {
-        return None;
-    }
-    let segment_len = prev_power_of_two(samples.len() / 4);
-    let (psd, segments) = welch_psd(samples, sample_rate_hz, segment_len);
-    let df_hz = sample_rate_hz / segment_len as f64;
-    let bins = log_bins(&psd, df_hz, segments as f64);
-    fit_eq2(&bins)
-}
-
-/// The largest power of two ≤ `n` (n ≥ 1).
-fn prev_power_of_two(n: usize) -> usize {
-    1 << (usize::BITS - 1 - n.leading_zeros())
-}
-
-/// The Welch one-sided PSD for indices `0..=L/2` and the number of segments averaged.
-fn welch_psd(samples: &[f64], sample_rate_hz: f64, segment_len: usize) -> (Vec<f64>, usize) {
-    let window: Vec<f64> = (0..segment_len)
-        .map(|i| 0.5 - 0.5 * (TAU * i as f64 / segment_len as f64).cos())
-        .collect();
-    let window_power: f64 = window.iter().map(|w| w * w).sum();
-    let twiddles = fft_twiddles(segment_len);
-    let hop = segment_len / 2;
-    let mut psd = vec![0.0; segment_len / 2 + 1];
-    let mut buffer = vec![Complex::new(0.0, 0.0); segment_len];
-    let mut segments = 0;
-    let mut start = 0;
-    while start + segment_len <= samples.len() {
-        let segment = &samples[start..start + segment_len];
-        let mean = segment.iter().sum::<f64>() / segment_len as f64;
-        for ((slot, &x), &w) in buffer.iter_mut().zip(segment).zip(&window) {
-            *slot = Complex::new((x - mean) * w, 0.0);
-        }
-        fft_in_place(&mut buffer, &twiddles);
-        for (p, x) in psd.iter_mut().zip(&buffer) {
-            *p += x.norm_sqr();
-        }
-        segments += 1;
-        start += hop;
-    }
-    let scale = 2.0 / (sample_rate_hz * window_power * segments as f64);
-    for p in &mut psd {
-        *p *= scale;
-    }
-    (psd, segments)
-}
-
-/// Averages the periodogram from [`FIT_FIRST_INDEX`] to Nyquist (exclusive) into
-/// log-spaced bins.
-fn log_bins(psd: &[f64], df_hz: f64, segments: f64) -> Vec<SpectrumBin> {
-    let mut bins: Vec<SpectrumBin> = Vec::new();
-    let mut current_bin = usize::MAX;
-    let last = psd.len().saturating_sub(1);
-    for (k, &p) in psd.iter().enumerate().take(last).skip(FIT_FIRST_INDEX) {
-        let bin = (FIT_BINS_PER_DECADE * (k as f64 / FIT_FIRST_INDEX as f64).log10()) as usize;
-        if bin != current_bin {
-            bins.push(SpectrumBin {
-                f_hz: 0.0,
-                psd: 0.0,
-                count: 0.0,
-            });
-            current_bin = bin;
-        }
-        if let Some(b) = bins.last_mut() {
-            b.f_hz += k as f64 * df_hz;
-            b.psd += p;
-            b.count += 1.0;
-        }
-    }
-    for b in &mut bins {
-        b.f_hz /= b.count;
-        b.psd /= b.count;
-        b.count *= segments;
-    }
-    bins
-}
-
-/// `ln(1 + e^z)` without overflow.
-fn softplus(z: f64) -> f64 {
-    z.max(0.0) + (-z.abs()).exp().ln_1p()
-}
-
-/// `1/(1 + e^(−z))`.
-fn sigmoid(z: f64) -> f64 {
-    1.0 / (1.0 + (-z).exp())
-}
-
-/// The weighted cost `Σ K·(y − m)²` of parameters `(ln n, ln f_knee, α)`.
-fn fit_cost(bins: &[(f64, f64, f64)], params: &Vector3<f64>) -> f64 {
-    bins.iter()
-        .map(|&(x, y, w)| {
-            let m = params[0] + softplus(params[2] * (params[1] - x));
-            w * (y - m).powi(2)
-        })
-        .sum()
-}
-
-/// Levenberg–Marquardt on `ln P = ln n + ln(1 + exp(α·(ln f_knee − ln f)))`.
-fn fit_eq2(bins: &[SpectrumBin]) -> Option<PowerLawFit> {
-    if bins.len() < 4 {
-        return None;
-    }
-    // (ln f, bias-corrected ln P, weight K).
-    let data: Vec<(f64, f64, f64)> = bins
-        .iter()
-        .filter(|b| b.psd > 0.0)
-        .map(|b| (b.f_hz.ln(), b.psd.ln() + 0.5 / b.count, b.count))
-        .collect();
-    let mut params = initial_guess(&data)?;
-    let mut cost = fit_cost(&data, &params);
-    let mut damping = 1e-3;
-    for _ in 0..200 {
-        let mut normal = Matrix3::zeros();
-        let mut gradient = Vector3::zeros();
-        for &(x, y, w) in &data {
-            let z = params[2] * (params[1] - x);
-            let s = sigmoid(z);
-            let jacobian = Vector3::new(1.0, params[2] * s, (params[1] - x) * s);
-            let residual = y - params[0] - softplus(z);
-            normal += w * jacobian * jacobian.transpose();
-            gradient += w * residual * jacobian;
-        }
-        let mut damped = normal;
-        for i in 0..3 {
-            damped[(i, i)] *= 1.0 + damping;
-        }
-        let step = damped.try_inverse()? * gradient;
-        let candidate = params + step;
-        let candidate_cost = fit_cost(&data, &candidate);
-        if candidate_cost.is_finite() && candidate_cost <= cost {
-            params = candidate;
-            let converged = (cost - candidate_cost) <= 1e-12 * cost.max(1e-300);
-            cost = candidate_cost;
-            damping = (damping / 3.0).max(1e-12);
-            if converged || step.norm() < 1e-10 {
-                break;
-            }
-        } else {
-            damping *= 4.0;
-            if damping > 1e12 {
-                break;
-            }
-        }
-    }
-    let fit = PowerLawFit {
-        white_level: params[0].exp(),
-        f_knee_hz: params[1].exp(),
-        alpha: params[2],
-    };
-    (fit.white_level.is_finite() && fit.f_knee_hz.is_finite() && fit.alpha.is_finite())
-        .then_some(fit)
-}
-
-/// A start for the fit: `n` from the upper half (in log frequency) of the bins, α = 1,
-/// f_knee where the spectrum first falls below 2n coming from low frequencies.
-fn initial_guess(data: &[(f64, f64, f64)]) -> Option<Vector3<f64>> {
-    let (x_lo, x_hi) = (data.first()?.0, data.last()?.0);
-    let x_mid = 0.5 * (x_lo + x_hi);
-    let upper: Vec<f64> = data.iter().filter(|d| d.0 >= x_mid).map(|d| d.1).collect();
-    let ln_white = upper.iter().sum::<f64>() / upper.len().max(1) as f64;
-    let ln_knee = data
-        .iter()
-        .find(|d| d.1 < ln_white + std::f64::consts::LN_2)
-        .map_or(x_lo, |d| d.0);
-    Some(Vector3::new(ln_white, ln_knee, 1.0))
-}
-
-/// `exp(−2πi·k/L)` for `k < L/2`.
-fn fft_twiddles(len: usize) -> Vec<Complex<f64>> {
-    (0..len / 2)
-        .map(|k| Complex::from_polar(1.0, -TAU * k as f64 / len as f64))
-        .collect()
-}
-
-/// In-place iterative radix-2 decimation-in-time FFT, `X_k = Σ x_j·exp(−2πi·jk/L)`;
-/// `data.len()` must be a power of two and `twiddles` from [`fft_twiddles`] of that length.
-fn fft_in_place(data: &mut [Complex<f64>], twiddles: &[Complex<f64>]) {
-    let len = data.len();
-    if len <= 1 {
-        return;
-    }
-    let bits = len.trailing_zeros();
-    for i in 0..len {
-        let j = i.reverse_bits() >> (usize::BITS - bits);
-        if j > i {
-            data.swap(i, j);
-        }
-    }
-    let mut size = 2;
-    while size <= len {
-        let half = size / 2;
-        let stride = len / size;
-        for block in data.chunks_exact_mut(size) {
-            let (lower, upper) = block.split_at_mut(half);
-            for (k, (u, v)) in lower.iter_mut().zip(upper.iter_mut()).enumerate() {
-                let t = *v * twiddles[k * stride];
-                *v = *u - t;
-                *u += t;
-            }
-        }
-        size *= 2;
-    }
-}
+/// Test support: eq. 2 fitted back to a time series (`rustfft` and [`crate::calib::lm`]).
+#[cfg(test)]
+pub(crate) mod power_law;
 
 #[cfg(test)]
 mod tests {
+    use super::power_law::{PowerLawFit, estimate_power_law};
     use super::*;
     use crate::model::units::rad_to_arcsec;
     use crate::sim::rng::{Stream, stream_rng};
@@ -751,25 +507,6 @@ mod tests {
                         "α {alpha}, f_s {sample_rate_hz}, f_knee {f_knee_hz}: worst {worst:.4}"
                     );
                 }
-            }
-        }
-    }
-
-    #[test]
-    fn fft_matches_rustfft() {
-        let mut rng = stream_rng(11, Stream::Other(1));
-        for len in [1usize, 2, 8, 64, 1024] {
-            let input: Vec<Complex<f64>> = (0..len)
-                .map(|_| Complex::new(rng.random::<f64>() - 0.5, rng.random::<f64>() - 0.5))
-                .collect();
-            let mut ours = input.clone();
-            fft_in_place(&mut ours, &fft_twiddles(len));
-            let mut theirs = input;
-            rustfft::FftPlanner::new()
-                .plan_fft_forward(len)
-                .process(&mut theirs);
-            for (a, b) in ours.iter().zip(&theirs) {
-                assert!((a - b).norm() < 1e-12 * len as f64, "len {len}: {a} vs {b}");
             }
         }
     }

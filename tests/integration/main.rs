@@ -10,3 +10,10 @@ mod io_logs;
 mod realtime;
 mod reconstruct;
 mod simulate;
+
+/// Test support shared with the unit tests: eq. 2 fitted back to a series, on `rustfft`
+/// and the crate's Levenberg–Marquardt, which it names by the library's own path
+/// `crate::calib::lm` (hence the import).
+#[path = "../../src/sim/noise/power_law.rs"]
+mod power_law;
+use gyrostar::calib;

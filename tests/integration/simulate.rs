@@ -215,10 +215,13 @@ fn noise_series(f_knee_hz: f64, alpha: f64, duration_s: f64, seed: u64) -> Vec<f
 
 fn check_spectrum(f_knee_hz: f64, alpha: f64, duration_s: f64) {
     let series = noise_series(f_knee_hz, alpha, duration_s, 3);
-    let fit = gyrostar::sim::noise::estimate_power_law(&series, 100.16).expect("fit");
+    let fit = crate::power_law::estimate_power_law(&series, 100.16).expect("fit");
     eprintln!(
-        "f_knee {f_knee_hz} Hz, α {alpha}, {duration_s} s: fit n {:.6e}, f_knee {:.5} Hz, α {:.4}",
-        fit.white_level, fit.f_knee_hz, fit.alpha
+        "f_knee {f_knee_hz} Hz, α {alpha}, {duration_s} s: fit n {:.6e} (σ {:.3}″/s), f_knee {:.5} Hz, α {:.4}",
+        fit.white_level,
+        rad_to_arcsec(fit.white_sigma_per_sample(100.16)),
+        fit.f_knee_hz,
+        fit.alpha
     );
     assert!(
         (fit.f_knee_hz / f_knee_hz - 1.0).abs() < 0.2,
