@@ -37,6 +37,7 @@ pub mod inputs;
 pub mod output;
 pub mod pass;
 pub mod reconstruct;
+pub mod scan_flight;
 pub mod sigma_points;
 pub mod step;
 pub mod ukf;
