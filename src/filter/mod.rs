@@ -27,8 +27,8 @@
 //! baseline (SSE2), AVX2 and AVX-512F and the build is picked at run time — the same IEEE
 //! operations in the same order (Rust never fuses a multiply and an add), so the same
 //! bits on every build (tested). The forward and backward passes of a run go in parallel
-//! ([`pass`]), segments too. `tools/bench-filter` and the ignored
-//! `filter::tests::segments::{bench_filter_alone, speed_of_the_parts}` measure it.
+//! ([`pass`]), segments too. `tools/bench-filter` and
+//! `cargo bench --bench filter -- parts` (`benches/filter.rs`) measure it.
 
 pub mod combine;
 pub mod config;
