@@ -1,7 +1,7 @@
 //! `gyrostar realtime` on simulated flights: the estimate against the truth with and
 //! without star cameras (the 0.5° requirement), causality (a truncated flight gives the
 //! same estimate up to its end), GPS dropouts, the wire types and the CLI, and (ignored)
-//! the 2 h check and the estimator's speed.
+//! the 2 h check. The estimator's speed is a benchmark: `benches/realtime.rs`.
 
 use std::path::Path;
 use std::sync::OnceLock;
@@ -395,31 +395,4 @@ fn two_hour_ld_flight_meets_the_requirement_with_star_cameras() {
     );
     let sky = with.equatorial.expect("equatorial");
     assert!(sky.total_rms_deg < 0.5, "{:.3}°", sky.total_rms_deg);
-}
-
-/// Samples per second of the in-memory estimator on one core (`cargo test --release --
-/// --ignored bench --nocapture`; tools/bench-realtime).
-#[test]
-#[ignore = "benchmark: run with --ignored --nocapture"]
-fn bench_estimator_samples_per_second() {
-    let flight = simulated_flight(1800.0, 1);
-    let mut best_s = f64::INFINITY;
-    let mut checksum = 0.0;
-    for _ in 0..5 {
-        let mut estimator = RealtimeEstimator::new(flight.settings.clone()).expect("estimator");
-        let started = std::time::Instant::now();
-        replay(&flight.inputs, &mut estimator, |e| -> Result<(), ()> {
-            if let Some(h) = &e.estimate().horizontal {
-                checksum += h.az_rad;
-            }
-            Ok(())
-        })
-        .expect("replay");
-        best_s = best_s.min(started.elapsed().as_secs_f64());
-    }
-    let samples = flight.inputs.gyro.len() as f64;
-    println!(
-        "realtime estimator: {samples} samples in {best_s:.4} s (best of 5): {:.2} M samples/s (checksum {checksum:.3})",
-        samples / best_s / 1e6
-    );
 }
