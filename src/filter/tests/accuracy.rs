@@ -221,36 +221,6 @@ fn constant_bias_is_reconstructed() {
     );
 }
 
-#[test]
-#[ignore = "diagnostics: run with --ignored --nocapture"]
-fn white_noise_diagnostics() {
-    for (name, roll_sigma, still) in [
-        ("scan, roll 48″", 48.0, false),
-        ("scan, roll 1.5″", 1.5, false),
-        ("still, roll 48″", 48.0, true),
-    ] {
-        for seed in [0x2_0001, 0x2_0002] {
-            let scenario = Scenario {
-                duration_s: 7200.0,
-                fix_roll_sigma_arcsec: roll_sigma,
-                seed,
-                ..Scenario::default()
-            };
-            let sim = if still {
-                simulate_still(&scenario)
-            } else {
-                simulate(&scenario)
-            };
-            let recon = reconstruct(&sim.inputs(), &FilterConfig::default()).expect("runs");
-            eprintln!(
-                "{name}, seed {seed:x}: parent {:.2}″, UKF {:.2}″",
-                pooled_throw_rms_arcsec(&sim, &recon, 1),
-                ukf_throw_rms_arcsec(&recon, 1)
-            );
-        }
-    }
-}
-
 /// The full-state average uses the angle–bias correlations of both passes; the paper's
 /// angles-only average does not, which costs most where a pass has had little time to
 /// learn the bias (here: 10-minute records with a 20″/s bias).
