@@ -827,17 +827,18 @@ fn six_hours_full_noise_star_camera_difference_within_10_percent_of_parent() {
     six_hour_acceptance("full-noise", 0.5);
 }
 
-/// Writes every figure of a 1 h full-noise flight (drawn residuals with a bias-like
-/// error), the report, the `-o` log and Allan deviations of both boxes into
-/// `$GYROSTAR_FIGURES` (default: a directory under the system temp dir), to look at.
+/// Every figure of a 1 h full-noise flight (drawn residuals with a bias-like error, the
+/// passes kept) is written whole — figs. 7–9 by `evaluate --plots`, fig. 3 (Allan
+/// deviations of both boxes) by `allan --plot` — with the report and the `-o` log. The
+/// files go to `$GYROSTAR_FIGURES` when it is set (to look at them), else to a temporary
+/// directory removed afterwards.
 #[test]
-#[ignore = "writes figures to look at"]
-fn write_the_figures_to_look_at() {
-    let dir = std::env::var_os("GYROSTAR_FIGURES")
-        .map(std::path::PathBuf::from)
-        .unwrap_or_else(|| std::env::temp_dir().join("gyrostar-figures"));
-    std::fs::create_dir_all(&dir).expect("dir");
+#[ignore = "acceptance: a 1 h full-noise flight, every figure"]
+fn every_figure_of_a_full_noise_hour_is_written_whole() {
     let work = temp_dir();
+    let dir = std::env::var_os("GYROSTAR_FIGURES")
+        .map_or_else(|| work.path().join("figures"), std::path::PathBuf::from);
+    std::fs::create_dir_all(&dir).expect("dir");
     let flight = work.path().join("flight.mcap");
     let recon = work.path().join("recon.mcap");
     simulate("full-noise", 3600.0, 21, &flight);
@@ -865,6 +866,37 @@ fn write_the_figures_to_look_at() {
         ],
     );
     assert!(report["channels"].as_array().is_some_and(|c| c.len() == 2));
+    for name in [
+        "fig3_allan.svg",
+        "fig7_difference_streams.svg",
+        "fig8_histograms.svg",
+        "fig9_star_camera_difference.svg",
+    ] {
+        let text = std::fs::read_to_string(dir.join(name)).expect(name);
+        assert!(text.starts_with("<?xml"), "{name} does not start as an SVG");
+        assert!(
+            text.trim_end().ends_with("</svg>") && !text.contains("NaN") && !text.contains("inf"),
+            "{name} is cut short or holds a non-finite number"
+        );
+    }
+    let evaluation: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("report.json")).expect("report"))
+            .expect("json");
+    for pointer in [
+        "/parent_difference/rms_arcsec",
+        "/star_camera_difference/rms_arcsec",
+    ] {
+        let rms_arcsec = evaluation.pointer(pointer).and_then(|v| v.as_f64());
+        assert!(
+            rms_arcsec.is_some_and(|v| v.is_finite() && v > 0.0),
+            "{pointer}: {rms_arcsec:?}"
+        );
+    }
+    let log = LogFile::open(&dir.join("eval.mcap")).expect("eval.mcap");
+    let throws = log
+        .read_topic::<gyrostar::io::messages::EvaluationThrowMsg>(topics::EVALUATION_THROWS, None)
+        .expect("throws");
+    assert!(!throws.is_empty(), "no throws in eval.mcap");
     println!("figures in {}", dir.display());
 }
 
