@@ -10,9 +10,12 @@ use nalgebra::Vector3;
 
 use crate::error::{Error, Result};
 use crate::io::Stamped;
-use crate::io::messages::{GyroRatesMsg, StarCameraSolutionMsg};
+use crate::io::messages::{
+    AttitudeMsg, CoarseReadingMsg, GpsPositionMsg, GyroRatesMsg, StarCameraSolutionMsg,
+};
+use crate::model::astro::Observer;
 use crate::model::attitude::Attitude;
-use crate::model::sensor::{GyroSample, StarCameraSolution};
+use crate::model::sensor::{CoarseReading, GyroSample, StarCameraSolution};
 use crate::model::time::Timestamp;
 
 /// An [`Error::InvalidValue`] for `field` of the message at `log_time` on `topic`.
@@ -112,6 +115,63 @@ pub fn gyro_sample(
         t: log_time,
         rate_rad_s: Vector3::from(m.rate_rad_s),
     })
+}
+
+/// A `/coarse/<sensor>` message as a reading: one that says it is valid must hold at
+/// least one angle, and finite ones; otherwise it is kept as not valid (a sensor out of
+/// coverage or dropped out reads so).
+pub fn coarse_reading(m: &CoarseReadingMsg) -> CoarseReading {
+    let valid = m.valid
+        && m.az_rad.is_none_or(f64::is_finite)
+        && m.el_rad.is_none_or(f64::is_finite)
+        && (m.az_rad.is_some() || m.el_rad.is_some());
+    CoarseReading {
+        az_rad: m.az_rad,
+        el_rad: m.el_rad,
+        valid,
+    }
+}
+
+/// A `/gps/position` message as the observer's place: finite values, latitude within ±90°.
+pub fn gps_observer(
+    path: &Path,
+    topic: &str,
+    log_time: Timestamp,
+    m: &GpsPositionMsg,
+) -> Result<Observer> {
+    for (field, value) in [
+        ("lat_deg", m.lat_deg),
+        ("lon_deg", m.lon_deg),
+        ("alt_m", m.alt_m),
+    ] {
+        if !value.is_finite() {
+            return Err(invalid(path, topic, log_time, field, "not finite"));
+        }
+    }
+    if m.lat_deg.abs() > 90.0 {
+        return Err(invalid(path, topic, log_time, "lat_deg", "beyond ±90°"));
+    }
+    Ok(Observer::from_deg(m.lat_deg, m.lon_deg, m.alt_m))
+}
+
+/// An attitude message (`/truth/attitude`, `/reconstruction/attitude`, …) as an
+/// attitude: the three angles finite.
+pub fn attitude(
+    path: &Path,
+    topic: &str,
+    log_time: Timestamp,
+    m: &AttitudeMsg,
+) -> Result<Attitude> {
+    if !(m.ra_rad.is_finite() && m.dec_rad.is_finite() && m.roll_rad.is_finite()) {
+        return Err(invalid(
+            path,
+            topic,
+            log_time,
+            "ra_rad/dec_rad/roll_rad",
+            "not finite",
+        ));
+    }
+    Ok(Attitude::new(m.ra_rad, m.dec_rad, m.roll_rad))
 }
 
 #[cfg(test)]

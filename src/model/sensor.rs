@@ -1,6 +1,7 @@
 //! The sensors' readings as domain values, apart from any file: a gyro sample, a
-//! star-camera solution (both validated once where they are read, in
-//! [`crate::io::convert`]), a coarse sensor's reading, and the alignment between the two star cameras (conventions.md §2, §4).
+//! star-camera solution, a coarse sensor's reading (each validated once where it is read,
+//! by the `io` layer's `convert`), and the alignment between the two star cameras
+//! (conventions.md §2, §4).
 
 use nalgebra::{Rotation3, Vector3};
 
@@ -19,7 +20,7 @@ pub struct GyroSample {
 }
 
 /// One star-camera solution: the attitude that camera solved, with its σ's. Made from a
-/// `/star_camera/N/solution` message by [`crate::io::convert`], which refuses non-finite
+/// `/star_camera/N/solution` message by the `io` layer's `convert`, which refuses non-finite
 /// angles, a declination beyond ±90° and σ's that are not finite and positive.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct StarCameraSolution {

@@ -21,9 +21,7 @@ use crate::io::metadata::{self, Record, RecordReader, format_array, format_f64};
 use crate::io::topics;
 use crate::io::writer::Channel;
 use crate::io::{LogFile, LogWriter, Provenance};
-use crate::model::astro::Observer;
-use crate::model::sensor::{CoarseReading, CoarseSensorKind};
-use crate::model::time::Timestamp;
+use crate::model::sensor::CoarseSensorKind;
 use crate::model::units::{rad_to_arcsec, rad_to_deg};
 use crate::pipeline::progress::Progress;
 use crate::realtime::channel::Angle;
@@ -242,24 +240,6 @@ pub fn read_preflight(log: &LogFile, config: &Config) -> Result<Preflight> {
     })
 }
 
-fn invalid(log: &LogFile, topic: &str, t: Timestamp, field: &str, reason: &str) -> Error {
-    Error::InvalidValue {
-        path: log.path().to_path_buf(),
-        topic: topic.to_string(),
-        log_time: t,
-        field: field.to_string(),
-        reason: reason.to_string(),
-    }
-}
-
-fn finite(log: &LogFile, topic: &str, t: Timestamp, field: &str, value: f64) -> Result<f64> {
-    if value.is_finite() {
-        Ok(value)
-    } else {
-        Err(invalid(log, topic, t, field, "not finite"))
-    }
-}
-
 /// The estimator's inputs from a flight log, each list in time order.
 pub fn load_inputs(log: &LogFile, config: &Config) -> Result<FlightInputs> {
     let id = config.gyro_box_id()?;
@@ -271,51 +251,23 @@ pub fn load_inputs(log: &LogFile, config: &Config) -> Result<FlightInputs> {
     )?;
     let mut inputs = FlightInputs::default();
     for m in &gyro {
-        for (i, v) in m.message.rate_rad_s.iter().enumerate() {
-            finite(log, gyro_topic, m.log_time, &format!("rate_rad_s[{i}]"), *v)?;
-        }
-        inputs.gyro.push((m.log_time, m.message.rate_rad_s));
+        let sample = convert::gyro_sample(log.path(), gyro_topic, m.log_time, &m.message)?;
+        inputs.gyro.push((sample.t, sample.rate_rad_s.into()));
     }
     for kind in CoarseSensorKind::ALL {
         if !present.contains(topics::coarse(kind)) {
             continue;
         }
         for m in log.read_topic::<CoarseReadingMsg>(topics::coarse(kind), None)? {
-            let r = &m.message;
-            // A reading that says it is valid must hold finite angles.
-            let valid = r.valid
-                && r.az_rad.is_none_or(f64::is_finite)
-                && r.el_rad.is_none_or(f64::is_finite)
-                && (r.az_rad.is_some() || r.el_rad.is_some());
-            inputs.coarse.push((
-                m.log_time,
-                kind,
-                CoarseReading {
-                    az_rad: r.az_rad,
-                    el_rad: r.el_rad,
-                    valid,
-                },
-            ));
+            inputs
+                .coarse
+                .push((m.log_time, kind, convert::coarse_reading(&m.message)));
         }
     }
     if present.contains(topics::GPS) {
         for m in log.read_topic::<GpsPositionMsg>(topics::GPS, None)? {
-            let g = &m.message;
-            let lat = finite(log, topics::GPS, m.log_time, "lat_deg", g.lat_deg)?;
-            let lon = finite(log, topics::GPS, m.log_time, "lon_deg", g.lon_deg)?;
-            let alt = finite(log, topics::GPS, m.log_time, "alt_m", g.alt_m)?;
-            if lat.abs() > 90.0 {
-                return Err(invalid(
-                    log,
-                    topics::GPS,
-                    m.log_time,
-                    "lat_deg",
-                    "beyond ±90°",
-                ));
-            }
-            inputs
-                .gps
-                .push((m.log_time, Observer::from_deg(lat, lon, alt)));
+            let observer = convert::gps_observer(log.path(), topics::GPS, m.log_time, &m.message)?;
+            inputs.gps.push((m.log_time, observer));
         }
     }
     for camera in 0..8 {

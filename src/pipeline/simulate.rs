@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
+use crate::io::convert;
 use crate::io::messages::{
     AttitudeMsg, CoarseReadingMsg, FoxgloveQuaternion, FoxgloveVector3, FrameTransformMsg,
     GpsPositionMsg, GyroBiasTruthMsg, GyroRatesMsg, HorizontalAttitudeMsg, LocationFixMsg,
@@ -94,23 +95,10 @@ fn read_inputs(args: &SimRequest, config: &mut SimConfig) -> Result<SimInputs> {
         let attitudes: Vec<(Timestamp, Attitude)> = samples
             .iter()
             .map(|s| {
-                (
-                    s.log_time,
-                    Attitude::new(s.message.ra_rad, s.message.dec_rad, s.message.roll_rad),
-                )
+                convert::attitude(path, &args.parent_topic, s.log_time, &s.message)
+                    .map(|a| (s.log_time, a))
             })
-            .collect();
-        if let Some((t, _)) = attitudes.iter().find(|(_, a)| {
-            !(a.ra_rad.is_finite() && a.dec_rad.is_finite() && a.roll_rad.is_finite())
-        }) {
-            return Err(Error::InvalidValue {
-                path: path.clone(),
-                topic: args.parent_topic.clone(),
-                log_time: *t,
-                field: "ra_rad/dec_rad/roll_rad".into(),
-                reason: "not finite".into(),
-            });
-        }
+            .collect::<Result<_>>()?;
         let recorded = RecordedAttitude::new(&attitudes, args.parent_smoothing_s)?;
         let (first, last) = recorded.span();
         config.start_utc = first.to_string();
