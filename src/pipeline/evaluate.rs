@@ -2,7 +2,7 @@
 //! theory of appendices A–B and a consistency check.
 //!
 //! ```text
-//! evaluate RECON.mcap [--truth FLIGHT.mcap] [--throw 40] [--throw-tolerance 1]
+//! gyrostar evaluate RECON.mcap [--truth FLIGHT.mcap] [--throw 40] [--throw-tolerance 1]
 //!     [--warm-up 120] [--json REPORT.json] [--plots DIR] [-o EVAL.mcap]
 //! ```
 //!
@@ -34,7 +34,7 @@ use crate::io::topics::{self, GyroBoxId};
 use crate::io::writer::write_file;
 use crate::io::{LogFile, LogWriter, Provenance};
 use crate::model::attitude::{Attitude, SkyDifference, sky_difference};
-use crate::model::gyro::{RotationAngles, camera_from_box};
+use crate::model::sensor::camera0_from_camera1;
 use crate::model::time::Timestamp;
 use crate::model::units::{arcsec_to_rad, rad_to_arcsec};
 
@@ -344,9 +344,7 @@ fn read_solutions(
             }
             let camera0_from_camera = match camera {
                 0 => Some(nalgebra::Rotation3::identity()),
-                n => alignments
-                    .get(&n)
-                    .map(|&a| camera_from_box(&RotationAngles::from_array(a))),
+                n => alignments.get(&n).map(|&a| camera0_from_camera1(a)),
             };
             for s in log.read_topic::<StarCameraSolutionMsg>(&topic, None)? {
                 let own = convert::star_camera_solution(log.path(), &topic, camera, &s)?;
