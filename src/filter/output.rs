@@ -164,3 +164,31 @@ pub struct Reconstruction {
     /// Counts.
     pub stats: Stats,
 }
+
+/// `destination.extend(source)`, but taking `source` whole when `destination` is empty (the
+/// outputs run to millions of estimates: no copy where none is needed).
+pub(crate) fn append_vec<T>(destination: &mut Vec<T>, source: Vec<T>) {
+    if destination.is_empty() {
+        *destination = source;
+    } else {
+        destination.extend(source);
+    }
+}
+
+impl Reconstruction {
+    /// Appends `other` (a later span of the same flight): its estimates after these, its
+    /// counts of steps, exclusions and consensus re-runs added.
+    pub fn append(&mut self, other: Reconstruction) {
+        append_vec(&mut self.averaged, other.averaged);
+        append_vec(&mut self.forward, other.forward);
+        append_vec(&mut self.backward, other.backward);
+        append_vec(&mut self.bias_forward, other.bias_forward);
+        append_vec(&mut self.bias_backward, other.bias_backward);
+        append_vec(&mut self.residuals, other.residuals);
+        append_vec(&mut self.gaps, other.gaps);
+        append_vec(&mut self.rejections, other.rejections);
+        self.stats.steps += other.stats.steps;
+        self.stats.excluded += other.stats.excluded;
+        self.stats.consensus_reruns += other.stats.consensus_reruns;
+    }
+}

@@ -45,7 +45,9 @@ use super::inputs::{
     BiasModel, FilterInputs, GyroModel, GyroSample, StarCameraSolution, validate_fix,
     validate_gyro, validate_model,
 };
-use super::output::{Gap, Pass, Reconstruction, Rejection, Residual, SkyInnovation, Stats};
+use super::output::{
+    Gap, Pass, Reconstruction, Rejection, Residual, SkyInnovation, Stats, append_vec as append,
+};
 use super::pass::{PassContext, RunOutput, lagged_reading};
 use super::step::step_attitude;
 use super::ukf::StepModel;
@@ -290,16 +292,6 @@ fn add_residuals(
     residuals.extend(reversed.into_iter().rev());
 }
 
-/// `destination.extend(source)`, but taking `source` whole when `destination` is empty (the
-/// outputs run to millions of estimates: no copy where none is needed).
-fn append<T>(destination: &mut Vec<T>, source: Vec<T>) {
-    if destination.is_empty() {
-        *destination = source;
-    } else {
-        destination.extend(source);
-    }
-}
-
 impl Reconstruction {
     fn steps_merge(&mut self, out: RunOutput, in_window: &impl Fn(Timestamp) -> bool) {
         append(&mut self.averaged, out.averaged);
@@ -310,20 +302,6 @@ impl Reconstruction {
         self.rejections
             .extend(out.rejections.into_iter().filter(|r| in_window(r.t)));
         self.stats.steps += out.steps;
-    }
-
-    fn append(&mut self, other: Reconstruction) {
-        append(&mut self.averaged, other.averaged);
-        append(&mut self.forward, other.forward);
-        append(&mut self.backward, other.backward);
-        append(&mut self.bias_forward, other.bias_forward);
-        append(&mut self.bias_backward, other.bias_backward);
-        append(&mut self.residuals, other.residuals);
-        append(&mut self.gaps, other.gaps);
-        append(&mut self.rejections, other.rejections);
-        self.stats.steps += other.stats.steps;
-        self.stats.excluded += other.stats.excluded;
-        self.stats.consensus_reruns += other.stats.consensus_reruns;
     }
 
     fn finish_stats(&mut self, inputs: &FilterInputs, prepared: &Prepared) {

@@ -121,33 +121,20 @@ pub fn reconstruct_segmented(
         .map(|segment| reconstruct_segment(inputs.gyro, &fixes, inputs.model, config, segment))
         .collect::<Result<_, _>>()?;
     let mut result = Reconstruction::default();
-    let mut steps = 0;
-    let mut excluded = 0;
-    let mut consensus_reruns = 0;
     for part in parts {
-        steps += part.stats.steps;
-        excluded += part.stats.excluded;
-        consensus_reruns += part.stats.consensus_reruns;
-        result.averaged.extend(part.averaged);
-        result.forward.extend(part.forward);
-        result.backward.extend(part.backward);
-        result.bias_forward.extend(part.bias_forward);
-        result.bias_backward.extend(part.bias_backward);
-        result.residuals.extend(part.residuals);
-        result.gaps.extend(part.gaps);
-        result.rejections.extend(part.rejections);
+        result.append(part);
     }
     result.stats = Stats {
         gyro_samples: inputs.gyro.len(),
         estimated_samples: result.averaged.len(),
-        steps,
+        steps: result.stats.steps,
         solutions: inputs.fixes.len(),
         solutions_considered: result.residuals.len(),
         solutions_used: result.residuals.iter().filter(|r| !r.rejected).count(),
         rejections: result.rejections.len(),
         runs: 1 + result.gaps.iter().filter(|g| g.restarted).count(),
-        excluded,
-        consensus_reruns,
+        excluded: result.stats.excluded,
+        consensus_reruns: result.stats.consensus_reruns,
     };
     Ok(result)
 }

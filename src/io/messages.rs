@@ -5,6 +5,7 @@
 use serde::{Deserialize, Serialize, de::DeserializeOwned};
 
 use crate::io::schemas;
+use crate::model::attitude::Attitude;
 use crate::model::time::Timestamp;
 
 /// A message type with its JSON Schema. Encoded as JSON.
@@ -233,6 +234,26 @@ pub struct FrameTransformMsg {
     pub rotation: FoxgloveQuaternion,
 }
 wire!(FrameTransformMsg, "foxglove.FrameTransform");
+
+impl FrameTransformMsg {
+    /// The attitude at `t` as frame `child` turned in the `equatorial` frame, with no
+    /// translation (the quaternion of `equatorial_from_camera`).
+    pub fn equatorial(t: Timestamp, child: &str, attitude: &Attitude) -> Self {
+        let q = attitude.to_quaternion();
+        FrameTransformMsg {
+            timestamp: t.into(),
+            parent_frame_id: "equatorial".into(),
+            child_frame_id: child.into(),
+            translation: FoxgloveVector3::default(),
+            rotation: FoxgloveQuaternion {
+                x: q.i,
+                y: q.j,
+                z: q.k,
+                w: q.w,
+            },
+        }
+    }
+}
 
 /// `/gps/fix`: `foxglove.LocationFix`, for the Map panel.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

@@ -8,8 +8,8 @@ use nalgebra::Vector3;
 
 use crate::error::Result;
 use crate::io::messages::{
-    AttitudeMsg, FoxgloveQuaternion, FoxgloveVector3, FrameTransformMsg, GpsPositionMsg,
-    GyroRatesMsg, LocationFixMsg, StarCameraSolutionMsg, StarCameraTriggerMsg,
+    AttitudeMsg, FrameTransformMsg, GpsPositionMsg, GyroRatesMsg, LocationFixMsg,
+    StarCameraSolutionMsg, StarCameraTriggerMsg,
 };
 use crate::io::{LogWriter, topics};
 use crate::model::attitude::Attitude;
@@ -72,23 +72,11 @@ pub fn write_example(log: &mut LogWriter, duration_s: f64) -> Result<()> {
         log.write(&mut gyro_a, t, t, &rates)?;
         log.write(&mut gyro_b, t, t, &rates)?;
         if k % 10 == 0 {
-            let q = euler.to_quaternion();
             log.write(
                 &mut tf,
                 t,
                 t,
-                &FrameTransformMsg {
-                    timestamp: t.into(),
-                    parent_frame_id: "equatorial".into(),
-                    child_frame_id: "truth".into(),
-                    translation: FoxgloveVector3::default(),
-                    rotation: FoxgloveQuaternion {
-                        x: q.i,
-                        y: q.j,
-                        z: q.k,
-                        w: q.w,
-                    },
-                },
+                &FrameTransformMsg::equatorial(t, "truth", &euler),
             )?;
         }
         if k % solution_every == solution_every / 2 {

@@ -322,14 +322,7 @@ pub fn reconstruct_in_memory(
 ) -> Result<(Reconstruction, Run)> {
     let mut all = Reconstruction::default();
     let run = reconstruct(flight, options, Instant::now(), &mut |r| {
-        all.averaged.extend(r.averaged);
-        all.forward.extend(r.forward);
-        all.backward.extend(r.backward);
-        all.bias_forward.extend(r.bias_forward);
-        all.bias_backward.extend(r.bias_backward);
-        all.residuals.extend(r.residuals);
-        all.gaps.extend(r.gaps);
-        all.rejections.extend(r.rejections);
+        all.append(r);
         Ok(())
     })?;
     Ok((all, run))

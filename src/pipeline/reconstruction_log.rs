@@ -15,10 +15,7 @@ use std::time::Instant;
 
 use crate::error::{Error, Result};
 use crate::filter::{BiasModel, Reconstruction};
-use crate::io::messages::{
-    AttitudeEstimateMsg, FoxgloveQuaternion, FoxgloveVector3, FrameTransformMsg, GyroBiasMsg,
-    ResidualMsg,
-};
+use crate::io::messages::{AttitudeEstimateMsg, FrameTransformMsg, GyroBiasMsg, ResidualMsg};
 use crate::io::metadata::{self, Record, format_array, format_f64, gyro_box_key};
 use crate::io::topics;
 use crate::io::writer::{Channel, WriterOptions};
@@ -299,19 +296,7 @@ impl ReconstructionEncoder {
         for (i, e) in block.iter().enumerate() {
             out.push(Slot::Averaged, e.t, &estimate_msg(e))?;
             if (first + i).is_multiple_of(self.tf_every) {
-                let q = e.attitude.to_quaternion();
-                let msg = FrameTransformMsg {
-                    timestamp: e.t.into(),
-                    parent_frame_id: "equatorial".into(),
-                    child_frame_id: "camera".into(),
-                    translation: FoxgloveVector3::default(),
-                    rotation: FoxgloveQuaternion {
-                        x: q.i,
-                        y: q.j,
-                        z: q.k,
-                        w: q.w,
-                    },
-                };
+                let msg = FrameTransformMsg::equatorial(e.t, "camera", &e.attitude);
                 out.push(Slot::Tf, e.t, &msg)?;
             }
         }

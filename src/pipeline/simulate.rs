@@ -7,9 +7,9 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 use crate::io::convert;
 use crate::io::messages::{
-    AttitudeMsg, CoarseReadingMsg, FoxgloveQuaternion, FoxgloveVector3, FrameTransformMsg,
-    GpsPositionMsg, GyroBiasTruthMsg, GyroRatesMsg, HorizontalAttitudeMsg, LocationFixMsg,
-    StarCameraSolutionMsg, StarCameraTriggerMsg,
+    AttitudeMsg, CoarseReadingMsg, FrameTransformMsg, GpsPositionMsg, GyroBiasTruthMsg,
+    GyroRatesMsg, HorizontalAttitudeMsg, LocationFixMsg, StarCameraSolutionMsg,
+    StarCameraTriggerMsg,
 };
 use crate::io::metadata;
 use crate::io::topics::{self, GyroBoxId};
@@ -301,19 +301,7 @@ impl FlightSink for McapSink<'_> {
         };
         self.log.write(&mut self.truth, t, t, &msg)?;
         if self.samples.is_multiple_of(self.tf_every) {
-            let q = a.to_quaternion();
-            let tf = FrameTransformMsg {
-                timestamp: t.into(),
-                parent_frame_id: "equatorial".into(),
-                child_frame_id: "truth".into(),
-                translation: FoxgloveVector3::default(),
-                rotation: FoxgloveQuaternion {
-                    x: q.i,
-                    y: q.j,
-                    z: q.k,
-                    w: q.w,
-                },
-            };
+            let tf = FrameTransformMsg::equatorial(t, "truth", a);
             self.log.write(&mut self.tf, t, t, &tf)?;
         }
         self.samples += 1;
