@@ -1,9 +1,9 @@
 //! The command line: one module per subcommand, `run` dispatches. Results go to stdout,
 //! diagnostics and progress to stderr.
 
-use clap::{Parser, Subcommand};
-
 use std::path::PathBuf;
+
+use clap::{Parser, Subcommand};
 
 use crate::error::Result;
 use crate::io::topics::GyroBoxId;

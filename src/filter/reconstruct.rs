@@ -1,6 +1,6 @@
 //! The reconstruction of one span of gyro data: checks, runs between hard gaps, the
 //! passes of each run, residuals. The flight is cut into such spans by
-//! [`super::segments`].
+//! [`super::segments`](mod@super::segments).
 //!
 //! **Gaps.** The step between two gyro samples takes `dt` from their timestamps. A step
 //! longer than `gap_limit_s` is reported and propagated as any other (the reading held,
@@ -33,7 +33,7 @@
 //! refused by both passes with no pass restarting (a mid-flight outlier): neither pass
 //! used them, and a re-run would repeat the run.
 //!
-//! **Segments** are planned in [`super::segments`].
+//! **Segments** are planned in [`super::segments`](mod@super::segments).
 
 use std::ops::Range;
 

@@ -54,7 +54,7 @@ impl Trig {
     }
 
     /// [`Trig::shifted`] by `(ddec, droll)` and by `(−ddec, −droll)`: the series of
-    /// [`sin_cos_small`] is odd in `x` for the sine and even for the cosine, so the
+    /// `sin_cos_small` is odd in `x` for the sine and even for the cosine, so the
     /// second pair costs no evaluation (the same bits as a second call); beyond the
     /// series, two calls.
     #[inline(always)]

@@ -4,7 +4,7 @@
 //! What it reads: the box's `/gyro/<A|B>`, the chosen cameras' `/star_camera/N/solution`,
 //! and the `instrument` record (gains, readout lag, white noise, bias model, camera
 //! alignment). The config overrides any of these, and gives the orientation angles, which
-//! are zero (R = O = I) until a calibration fits them ([`crate::pipeline::calibrate`]).
+//! are zero (R = O = I) until a calibration fits them ([`crate::pipeline::calibrate`](mod@crate::pipeline::calibrate)).
 //!
 //! [`reconstruct`] hands each segment's reconstruction, in time order, to a consumer;
 //! [`crate::pipeline::reconstruction_log::write_reconstruction`] is the one that writes the

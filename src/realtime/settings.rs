@@ -8,6 +8,8 @@ use crate::model::astro::Observer;
 use crate::model::gyro::GyroBox;
 use crate::model::sensor::CoarseSensorKind;
 use crate::realtime::config::RealtimeConfig;
+#[cfg(doc)]
+use crate::realtime::config::{GpsConfig, StarCamerasConfig};
 
 /// What a log says was known before flight (its `instrument` record), for
 /// [`RealtimeConfig::settings`]. Every part is optional.
