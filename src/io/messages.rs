@@ -269,6 +269,21 @@ pub struct LocationFixMsg {
 }
 wire!(LocationFixMsg, "foxglove.LocationFix");
 
+impl LocationFixMsg {
+    /// The gondola's GPS position at `t`, with no covariance (type 0: unknown).
+    pub fn gondola(t: Timestamp, lat_deg: f64, lon_deg: f64, alt_m: f64) -> Self {
+        LocationFixMsg {
+            timestamp: t.into(),
+            frame_id: "gondola".into(),
+            latitude: lat_deg,
+            longitude: lon_deg,
+            altitude: alt_m,
+            position_covariance: [0.0; 9],
+            position_covariance_type: 0,
+        }
+    }
+}
+
 /// `/evaluation/parent_difference`: reconstructed minus parent at a sample of a selected
 /// throw, with the averaged solution's own σ's (written by `evaluate -o`).
 #[derive(Copy, Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

@@ -124,15 +124,7 @@ pub fn write_example(log: &mut LogWriter, duration_s: f64) -> Result<()> {
                 &mut gps_fix,
                 t,
                 t,
-                &LocationFixMsg {
-                    timestamp: t.into(),
-                    frame_id: "gondola".into(),
-                    latitude: lat_deg,
-                    longitude: lon_deg,
-                    altitude: alt_m,
-                    position_covariance: [0.0; 9],
-                    position_covariance_type: 0,
-                },
+                &LocationFixMsg::gondola(t, lat_deg, lon_deg, alt_m),
             )?;
         }
         attitude = after;

@@ -351,15 +351,7 @@ impl FlightSink for McapSink<'_> {
                 alt_m,
             },
         )?;
-        let fix = LocationFixMsg {
-            timestamp: t.into(),
-            frame_id: "gondola".into(),
-            latitude: lat_deg,
-            longitude: lon_deg,
-            altitude: alt_m,
-            position_covariance: [0.0; 9],
-            position_covariance_type: 0,
-        };
+        let fix = LocationFixMsg::gondola(t, lat_deg, lon_deg, alt_m);
         self.log.write(&mut self.gps_fix, t, t, &fix)
     }
 
