@@ -213,20 +213,24 @@ pub fn error_arcsec(estimate: &Estimate, truth: &Rotation3<f64>) -> [f64; 3] {
     ]
 }
 
-/// Pooled dec/cross-dec RMS (conventions §5) over the samples of the throws between used
-/// solutions 35–45 s apart, leaving out the first and last `skip` throws.
-pub fn pooled_throw_rms_arcsec(sim: &Simulated, recon: &Reconstruction, skip: usize) -> f64 {
+/// The throws between consecutive used solutions 35–45 s apart.
+fn throws_35_to_45_s(recon: &Reconstruction) -> Vec<(Timestamp, Timestamp)> {
     let used: Vec<Timestamp> = recon
         .residuals
         .iter()
         .filter(|r| !r.rejected)
         .map(|r| r.t)
         .collect();
-    let throws: Vec<(Timestamp, Timestamp)> = used
-        .windows(2)
+    used.windows(2)
         .map(|w| (w[0], w[1]))
         .filter(|(a, b)| (35.0..=45.0).contains(&b.seconds_since(*a)))
-        .collect();
+        .collect()
+}
+
+/// Pooled dec/cross-dec RMS (conventions §5) over the samples of the throws between used
+/// solutions 35–45 s apart, leaving out the first and last `skip` throws.
+pub fn pooled_throw_rms_arcsec(sim: &Simulated, recon: &Reconstruction, skip: usize) -> f64 {
+    let throws = throws_35_to_45_s(recon);
     assert!(throws.len() > 2 * skip + 2, "{} throws", throws.len());
     let throws = &throws[skip..throws.len() - skip];
     let mut sum = 0.0;
@@ -270,17 +274,7 @@ pub fn max_pointing_error_arcsec(sim: &Simulated, recon: &Reconstruction) -> f64
 /// The UKF's own estimate of the pooled RMS (conventions §5): the root of the mean, over
 /// the same samples as [`pooled_throw_rms_arcsec`], of σ_dec² and σ_ra²·cos²dec.
 pub fn ukf_throw_rms_arcsec(recon: &Reconstruction, skip: usize) -> f64 {
-    let used: Vec<Timestamp> = recon
-        .residuals
-        .iter()
-        .filter(|r| !r.rejected)
-        .map(|r| r.t)
-        .collect();
-    let throws: Vec<(Timestamp, Timestamp)> = used
-        .windows(2)
-        .map(|w| (w[0], w[1]))
-        .filter(|(a, b)| (35.0..=45.0).contains(&b.seconds_since(*a)))
-        .collect();
+    let throws = throws_35_to_45_s(recon);
     let throws = &throws[skip..throws.len() - skip];
     let mut sum = 0.0;
     let mut count = 0usize;

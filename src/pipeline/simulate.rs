@@ -51,20 +51,6 @@ pub struct SimRequest {
 }
 
 impl SimRequest {
-    /// The request for a preset alone.
-    pub fn preset(name: &str) -> Self {
-        SimRequest {
-            preset: name.to_string(),
-            config_path: None,
-            duration_s: None,
-            seed: None,
-            parent_from: None,
-            parent_topic: topics::RECONSTRUCTION_ATTITUDE.to_string(),
-            parent_smoothing_s: 0.5,
-            triggers_from: None,
-        }
-    }
-
     /// The files the simulation reads (recorded as inputs, never overwritten).
     pub fn input_paths(&self) -> Vec<&Path> {
         self.config_path

@@ -531,3 +531,69 @@ fn outliers_where_a_pass_starts_are_rejected() {
     );
     assert!(right < residuals.len());
 }
+
+/// The library's in-memory reconstruction is the one the command writes: the same
+/// samples with the same values, the same residuals, the same counts. "The same values"
+/// is to one unit in the last place: the log holds each float's shortest round-trip
+/// decimal, and serde_json's default parser (without its `float_roundtrip` feature) may
+/// read it back one ULP off.
+#[test]
+fn the_in_memory_reconstruction_is_the_one_written_to_the_log() {
+    use gyrostar::pipeline::{
+        Flight, ReconstructConfig, ReconstructOptions, reconstruct_in_memory,
+    };
+    let dir = temp_dir();
+    let flight = dir.path().join("flight.mcap");
+    let mut config = SimConfig::preset("full-noise").expect("preset");
+    config.duration_s = 300.0;
+    simulate(&config, &flight);
+    let recon = dir.path().join("recon.mcap");
+    let summary = reconstruct(&flight, &recon, &[]);
+    let options = ReconstructOptions::new(
+        ReconstructConfig::default(),
+        None,
+        gyrostar::io::topics::GyroBoxId::A,
+        gyrostar::pipeline::CameraChoice::Zero,
+        false,
+    )
+    .expect("options");
+    let opened = Flight::open(&flight).expect("flight");
+    let (memory, run) = reconstruct_in_memory(&opened, &options).expect("reconstructs");
+    assert_eq!(
+        run.summary.samples as u64,
+        summary["samples"].as_u64().expect("samples")
+    );
+    assert_eq!(
+        run.summary.solutions as u64,
+        summary["solutions"].as_u64().expect("solutions")
+    );
+    let r = LogFile::open(&recon).expect("recon");
+    let written = r
+        .read_topic::<AttitudeEstimateMsg>(topics::RECONSTRUCTION_ATTITUDE, None)
+        .expect("attitude");
+    assert_eq!(written.len(), memory.averaged.len());
+    for (w, m) in written.iter().zip(&memory.averaged) {
+        assert!(w.log_time == m.t, "{} vs {}", w.log_time, m.t);
+        let pairs = [
+            (w.message.ra_rad, m.attitude.ra_rad),
+            (w.message.dec_rad, m.attitude.dec_rad),
+            (w.message.roll_rad, m.attitude.roll_rad),
+            (w.message.sigma_dec_rad, m.sigma_dec_rad),
+        ];
+        for (a, b) in pairs {
+            let ulps = (a.to_bits() as i64).abs_diff(b.to_bits() as i64);
+            assert!(ulps <= 1, "at {}: {a} vs {b} ({ulps} ULP)", m.t);
+        }
+    }
+    let residuals = r
+        .read_topic::<ResidualMsg>(topics::RECONSTRUCTION_RESIDUALS, None)
+        .expect("residuals");
+    assert_eq!(residuals.len(), memory.residuals.len());
+    for (w, m) in residuals.iter().zip(&memory.residuals) {
+        assert!(
+            w.log_time == m.t && w.message.rejected == m.rejected,
+            "residual at {}",
+            m.t
+        );
+    }
+}
