@@ -23,6 +23,23 @@ pub enum Error {
     #[error("{}: not an MCAP file ({reason})", path.display())]
     NotMcap { path: PathBuf, reason: String },
 
+    /// The file is damaged: a record, a CRC or an index is wrong.
+    #[error("{}: damaged at byte {offset}: {reason}", path.display())]
+    Damaged {
+        path: PathBuf,
+        offset: u64,
+        reason: String,
+    },
+
+    /// The file ends before its footer: the recording stopped or the copy is partial.
+    #[error("{}: cut short at byte {offset} of {size}: {reason}", path.display())]
+    CutShort {
+        path: PathBuf,
+        offset: u64,
+        size: u64,
+        reason: String,
+    },
+
     /// The MCAP library refused a record.
     #[error("{}: {context}: {source}", path.display())]
     Mcap {

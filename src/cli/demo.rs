@@ -85,6 +85,7 @@ pub fn run_demo(args: &Args) -> Result<()> {
             camera: CameraChoice::Zero,
             threads: None,
             json: false,
+            salvage: false,
         },
         output: recon.clone(),
         full_rate: false,

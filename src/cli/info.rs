@@ -8,6 +8,7 @@ use crate::cli::print_json;
 use crate::error::Result;
 use crate::io::LogFile;
 use crate::io::inspect::{LogInfo, inspect};
+use crate::io::reader::ReadPolicy;
 
 /// Arguments of `gyrostar info`.
 #[derive(Debug, clap::Args)]
@@ -21,9 +22,10 @@ pub struct Args {
 
 /// Runs `gyrostar info`.
 pub fn run(args: &Args) -> Result<()> {
-    let log = LogFile::open(&args.file)?;
+    // `info` describes as much of a damaged file as is intact, and says what is not.
+    let log = LogFile::open_with(&args.file, ReadPolicy::IntactPart)?;
     let info = inspect(&log)?;
-    if let Some(warning) = &info.warning {
+    for warning in &info.warnings {
         eprintln!("warning: {warning}");
     }
     if args.json {
@@ -49,7 +51,7 @@ pub fn render(info: &LogInfo) -> String {
         if info.complete {
             "yes"
         } else {
-            "no (truncated or without footer)"
+            "no (cut short or damaged: see the warnings)"
         }
     );
     let _ = writeln!(s, "messages:    {}", info.messages);

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use clap::{Parser, Subcommand};
 
 use crate::error::Result;
+use crate::io::reader::ReadPolicy;
 use crate::io::topics::GyroBoxId;
 use crate::pipeline::{CameraChoice, ReconstructConfig};
 
@@ -71,9 +72,23 @@ pub struct FlightArgs {
     /// Print the summary as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Read a flight that is cut short or damaged as far as it is intact: a chunk that
+    /// fails its checks is left out (a gap), each finding reported. Without it such a
+    /// flight is refused.
+    #[arg(long)]
+    pub salvage: bool,
 }
 
 impl FlightArgs {
+    /// How the flight is read: strict, or its intact part with `--salvage`.
+    pub fn read_policy(&self) -> ReadPolicy {
+        if self.salvage {
+            ReadPolicy::IntactPart
+        } else {
+            ReadPolicy::Strict
+        }
+    }
+
     /// The config file's contents, or the defaults.
     pub fn config(&self) -> Result<ReconstructConfig> {
         match &self.config {

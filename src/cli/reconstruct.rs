@@ -39,7 +39,7 @@ pub fn run(args: &Args) -> Result<()> {
     let config = common.config()?;
     let pool = pipeline::thread_pool(common.threads)?;
     let summary = pool.install(|| {
-        let flight = Flight::open(&common.flight)?;
+        let flight = Flight::open_with(&common.flight, common.read_policy())?;
         if !args.calibrate {
             let options = ReconstructOptions::new(
                 config,

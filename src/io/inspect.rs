@@ -38,7 +38,8 @@ pub struct LogInfo {
     pub library: String,
     pub profile: String,
     pub complete: bool,
-    pub warning: Option<String>,
+    /// What is damaged or left out, each naming the file (empty for an intact file).
+    pub warnings: Vec<String>,
     pub messages: u64,
     pub start: Option<String>,
     pub end: Option<String>,
@@ -156,7 +157,19 @@ pub fn inspect(log: &LogFile) -> Result<LogInfo> {
         });
     }
 
-    let (library, profile) = header(log);
+    let (library, profile) = (log.layout().library.clone(), log.layout().profile.clone());
+    let mut warnings = report.findings;
+    // The summary's count of messages per channel, against what was read.
+    if let Some(stats) = log.summary().and_then(|s| s.stats.as_ref()) {
+        let read: u64 = channels.iter().map(|c| c.messages).sum();
+        if stats.message_count != read {
+            warnings.push(format!(
+                "{}: the summary counts {} messages and {read} were read",
+                log.path().display(),
+                stats.message_count
+            ));
+        }
+    }
     let mut compression = BTreeMap::new();
     let (mut compressed_bytes, mut uncompressed_bytes, mut chunks) = (0, 0, 0);
     if let Some(summary) = log.summary() {
@@ -191,7 +204,7 @@ pub fn inspect(log: &LogFile) -> Result<LogInfo> {
         library,
         profile,
         complete: log.is_complete(),
-        warning: report.truncated,
+        warnings,
         messages: report.messages,
         start: start.map(|t| t.to_string()),
         end: end.map(|t| t.to_string()),
@@ -209,15 +222,4 @@ pub fn inspect(log: &LogFile) -> Result<LogInfo> {
         metadata,
         attachments,
     })
-}
-
-/// The header record's library and profile.
-fn header(log: &LogFile) -> (String, String) {
-    let options = mcap::read::Options::IgnoreEndMagic.into();
-    if let Ok(mut reader) = mcap::read::LinearReader::new_with_options(log.bytes(), options)
-        && let Some(Ok(mcap::records::Record::Header(h))) = reader.next()
-    {
-        return (h.library, h.profile);
-    }
-    (String::new(), String::new())
 }

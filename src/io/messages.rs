@@ -9,7 +9,7 @@ use crate::model::attitude::Attitude;
 use crate::model::time::Timestamp;
 
 /// A message type with its JSON Schema. Encoded as JSON.
-pub trait WireMessage: Serialize + DeserializeOwned {
+pub trait WireMessage: Serialize + DeserializeOwned + Send {
     /// The schema's name (its `title`), e.g. `gyrostar.GyroRates`.
     const SCHEMA_NAME: &'static str;
     /// The JSON Schema text, embedded from `schemas/`.

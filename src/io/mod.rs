@@ -8,6 +8,7 @@ pub mod messages;
 pub mod metadata;
 pub mod reader;
 pub mod schemas;
+pub mod structure;
 pub mod topics;
 pub mod writer;
 

@@ -1,22 +1,28 @@
-//! Reading MCAP logs: a streaming reader (every message in file order, tolerant of a
-//! truncated file, which is read as far as it is intact) and an indexed reader (one topic,
-//! optionally a log-time range, through the summary's chunk indexes). Decode errors name
-//! the file, topic, log time and field.
+//! Reading MCAP logs: a streaming reader (every message in file order) and an indexed
+//! reader (some topics, optionally a log-time range, through the summary's chunk
+//! indexes, chunks decoded in parallel). Nothing of a file is trusted before
+//! [`Layout::scan`](crate::io::structure::Layout::scan) has checked its records, lengths,
+//! CRCs and indexes; each chunk's size and CRC are checked where it is decompressed, and a
+//! message on a channel id no channel record declares is damage. Decode errors name the
+//! file, topic, log time and field.
+//!
+//! A reader opens a file under a [`ReadPolicy`]: [`Strict`](ReadPolicy::Strict) (what
+//! `reconstruct`, `calibrate` and `evaluate` use) refuses a damaged or cut-short file
+//! with an error that names the byte and the cause; [`IntactPart`](ReadPolicy::IntactPart)
+//! (what `info` uses, and the others when asked) reads as far as the file is intact,
+//! skips a chunk that fails its checks, and says so in [`LogFile::findings`] and the
+//! stream report.
 
-use std::collections::BTreeSet;
+use std::collections::{BTreeSet, HashMap};
 use std::fs::File;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-
-use mcap::read::Options;
-use mcap::sans_io::indexed_reader::{IndexedReadEvent, IndexedReader, IndexedReaderOptions};
+use std::sync::{Arc, Mutex};
 
 use crate::error::{Error, Result};
 use crate::io::messages::WireMessage;
 use crate::io::metadata::Record;
+use crate::io::structure::{self, Chunk, End, Layout, MAGIC, MessageRecord, RawRecord};
 use crate::model::time::Timestamp;
-
-const MAGIC: &[u8] = b"\x89MCAP0\r\n";
 
 /// A decoded message with its MCAP times.
 #[derive(Clone, Debug, PartialEq)]
@@ -31,6 +37,7 @@ pub struct Stamped<M> {
 /// One message as read, before decoding.
 pub struct RawMessage<'a> {
     pub channel: &'a mcap::Channel<'static>,
+    pub sequence: u32,
     pub log_time: Timestamp,
     pub publish_time: Timestamp,
     pub data: &'a [u8],
@@ -52,21 +59,52 @@ impl RawMessage<'_> {
     }
 }
 
+/// How much of a damaged file a reader uses.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum ReadPolicy {
+    /// Any damage, and a file cut short, is an error.
+    #[default]
+    Strict,
+    /// Read as far as the file is intact: a cut-short file to its last complete record,
+    /// a damaged one to the damage (or, when only the summary is damaged, all of its data
+    /// section), skipping a chunk that fails its checks; each finding reported.
+    IntactPart,
+}
+
 /// How a streaming read ended.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StreamReport {
     /// Messages read.
     pub messages: u64,
-    /// Set when the file is truncated or damaged: how far it was read.
-    pub truncated: Option<String>,
+    /// The last log time read (in file order).
+    pub last_log_time: Option<Timestamp>,
+    /// What was wrong with the file and what was left out (only under
+    /// [`ReadPolicy::IntactPart`]; under `Strict` any of it is an error).
+    pub findings: Vec<String>,
 }
 
-/// An MCAP log opened for reading (memory-mapped).
+/// The schemas and channels a stream has met so far, by id.
+#[derive(Default)]
+struct Declared {
+    schemas: HashMap<u16, Arc<mcap::Schema<'static>>>,
+    channels: HashMap<u16, Arc<mcap::Channel<'static>>>,
+    /// Messages on undeclared channel ids: (count, first log time) by id.
+    unknown: HashMap<u16, (u64, u64)>,
+}
+
+/// One chunk's messages per topic, `None` when it was left out.
+type ChunkLists<T> = Option<Vec<Vec<Stamped<T>>>>;
+
+/// An MCAP log opened for reading (memory-mapped), its structure checked.
 pub struct LogFile {
     path: PathBuf,
     map: memmap2::Mmap,
-    summary: Option<mcap::Summary>,
-    complete: bool,
+    layout: Layout,
+    policy: ReadPolicy,
+    /// The layout's chunks by their offset.
+    chunk_at: HashMap<u64, usize>,
+    /// Findings of the reads so far (chunks skipped under `IntactPart`).
+    findings: Mutex<Vec<String>>,
 }
 
 /// A one-line summary of what is wrong with a file that is not a readable MCAP.
@@ -87,9 +125,13 @@ fn check_magic(path: &Path, bytes: &[u8]) -> Result<()> {
 }
 
 impl LogFile {
-    /// Opens `path`. A file without a readable summary (truncated, or written by a
-    /// streaming writer) opens too: [`LogFile::is_complete`] says which.
+    /// Opens `path` under [`ReadPolicy::Strict`]: a damaged or cut-short file is an error.
     pub fn open(path: &Path) -> Result<Self> {
+        Self::open_with(path, ReadPolicy::Strict)
+    }
+
+    /// Opens `path` under `policy`.
+    pub fn open_with(path: &Path, policy: ReadPolicy) -> Result<Self> {
         let file = File::open(path).map_err(|e| Error::io(path, e))?;
         let meta = file.metadata().map_err(|e| Error::io(path, e))?;
         if meta.is_dir() {
@@ -102,24 +144,89 @@ impl LogFile {
         // writes a file it is reading (the writer refuses its inputs and writes to a
         // `.partial` file it renames). A file changed underneath by another program is
         // not safe to read this way: bytes rewritten in place can yield garbage (which
-        // the MCAP parser and the CRC checks reject with an error), and a file truncated
+        // the structure and CRC checks reject with an error), and a file truncated
         // underneath makes the access past its new end raise SIGBUS, which kills the
         // process. Reading a log while another program still writes or cuts it is not
         // supported.
         let map = unsafe { memmap2::Mmap::map(&file) }.map_err(|e| Error::io(path, e))?;
         check_magic(path, &map)?;
-        let complete = map.len() >= 2 * MAGIC.len() && &map[map.len() - MAGIC.len()..] == MAGIC;
-        let summary = if complete {
-            mcap::Summary::read(&map).map_err(|e| Error::mcap(path, "reading the summary", e))?
-        } else {
-            None
-        };
-        Ok(LogFile {
+        let layout = Layout::scan(&map);
+        let chunk_at = layout
+            .chunks
+            .iter()
+            .enumerate()
+            .map(|(i, c)| (c.offset, i))
+            .collect();
+        let log = LogFile {
             path: path.to_path_buf(),
             map,
-            summary,
-            complete,
-        })
+            layout,
+            policy,
+            chunk_at,
+            findings: Mutex::new(Vec::new()),
+        };
+        if policy == ReadPolicy::Strict {
+            log.refuse_damage()?;
+        }
+        Ok(log)
+    }
+
+    /// Under `Strict`: the error for a file that is not complete and intact.
+    fn refuse_damage(&self) -> Result<()> {
+        match &self.layout.end {
+            End::Complete => Ok(()),
+            End::CutShort { at, reason } => {
+                // How much is readable: the intact part read once, to say so.
+                let (messages, last) = self.intact_extent();
+                let last = match last {
+                    Some(t) => format!("last complete message at {t}"),
+                    None => "no complete message".into(),
+                };
+                Err(Error::CutShort {
+                    path: self.path.clone(),
+                    offset: *at,
+                    size: self.map.len() as u64,
+                    reason: format!(
+                        "{reason}; {last}; {messages} messages readable (reading the intact part must be asked for: --salvage)"
+                    ),
+                })
+            }
+            End::Damaged { at, reason } => {
+                // A data-section CRC names no chunk: find the one that fails its own.
+                let located = self.layout.chunks.iter().find_map(|chunk| {
+                    let mut buffer = Vec::new();
+                    structure::chunk_records(&self.map, chunk, &mut buffer)
+                        .err()
+                        .map(|e| {
+                            (
+                                chunk.offset,
+                                format!("the chunk at byte {}: {e}", chunk.offset),
+                            )
+                        })
+                });
+                let (offset, reason) = match located {
+                    Some(found) if reason.contains("data section") => found,
+                    _ => (*at, reason.clone()),
+                };
+                Err(Error::Damaged {
+                    path: self.path.clone(),
+                    offset,
+                    reason,
+                })
+            }
+        }
+    }
+
+    /// The messages of the intact part and the last one's log time.
+    fn intact_extent(&self) -> (u64, Option<Timestamp>) {
+        let mut messages = 0u64;
+        let mut last = None;
+        let _ = self.stream(ReadPolicy::IntactPart, &mut |m| {
+            messages += 1;
+            last = Some(m.log_time);
+            Ok(())
+        });
+        (messages, last)
     }
 
     /// The file's path.
@@ -132,73 +239,289 @@ impl LogFile {
         &self.map
     }
 
-    /// Whether the file ends properly (footer and end magic).
+    /// The checked record structure.
+    pub fn layout(&self) -> &Layout {
+        &self.layout
+    }
+
+    /// The policy the file was opened under.
+    pub fn policy(&self) -> ReadPolicy {
+        self.policy
+    }
+
+    /// Whether the file ends properly and every structural check passed.
     pub fn is_complete(&self) -> bool {
-        self.complete
+        self.layout.end == End::Complete
     }
 
-    /// The summary section, when the file has one.
+    /// What is wrong with the file's structure, if anything (how it ends), as a sentence
+    /// naming the file.
+    pub fn damage(&self) -> Option<String> {
+        let size = self.map.len();
+        match &self.layout.end {
+            End::Complete => None,
+            End::CutShort { at, reason } => Some(format!(
+                "{}: cut short at byte {at} of {size}: {reason}",
+                self.path.display()
+            )),
+            End::Damaged { at, reason } => Some(format!(
+                "{}: damaged at byte {at} of {size}: {reason}",
+                self.path.display()
+            )),
+        }
+    }
+
+    /// What the reads so far left out (under [`ReadPolicy::IntactPart`]), each once.
+    pub fn findings(&self) -> Vec<String> {
+        self.findings.lock().map(|f| f.clone()).unwrap_or_default()
+    }
+
+    /// Keeps a finding (once).
+    fn note(&self, finding: String) {
+        if let Ok(mut f) = self.findings.lock()
+            && !f.contains(&finding)
+        {
+            f.push(finding);
+        }
+    }
+
+    /// The summary section, when the file has one and every check passed.
     pub fn summary(&self) -> Option<&mcap::Summary> {
-        self.summary.as_ref()
+        self.layout
+            .summary
+            .as_ref()
+            .filter(|_| self.layout.end == End::Complete)
     }
 
-    /// Streams every message in file order into `visit`. On a truncated file, reads as
-    /// far as it is intact and says how far in the report; on a complete file any damage
-    /// (a bad CRC, a bad record) is an error.
+    /// The summary when it indexes chunks.
+    fn indexed(&self) -> Option<&mcap::Summary> {
+        self.summary().filter(|s| !s.chunk_indexes.is_empty())
+    }
+
+    /// Streams every message in file order into `visit`. Under `Strict` any damage is an
+    /// error; under `IntactPart` the read goes as far as the file is intact and the
+    /// report's findings say what was left out.
     pub fn for_each_message<F>(&self, mut visit: F) -> Result<StreamReport>
     where
         F: FnMut(RawMessage<'_>) -> Result<()>,
     {
-        let mut options = enumset_options();
-        if !self.complete {
-            options |= Options::IgnoreEndMagic;
-        }
-        let stream = mcap::MessageStream::new_with_options(&self.map, options)
-            .map_err(|e| Error::mcap(&self.path, "starting to read", e))?;
+        self.stream(self.policy, &mut visit)
+    }
+
+    fn stream(
+        &self,
+        policy: ReadPolicy,
+        visit: &mut dyn FnMut(RawMessage<'_>) -> Result<()>,
+    ) -> Result<StreamReport> {
         let mut report = StreamReport::default();
-        let mut last_time: Option<Timestamp> = None;
-        for item in stream {
-            match item {
-                Ok(message) => {
-                    let log_time = Timestamp::from_nanos(message.log_time);
-                    let channel: Arc<mcap::Channel<'static>> = message.channel.clone();
-                    visit(RawMessage {
-                        channel: &channel,
-                        log_time,
-                        publish_time: Timestamp::from_nanos(message.publish_time),
-                        data: &message.data,
-                    })?;
-                    report.messages += 1;
-                    last_time = Some(log_time);
+        if let Some(damage) = self.damage() {
+            report.findings.push(damage);
+        }
+        let mut declared = Declared::default();
+        // A sound summary names the channels even where the data section is damaged.
+        if let Some(summary) = &self.layout.summary {
+            declared
+                .schemas
+                .extend(summary.schemas.iter().map(|(k, v)| (*k, v.clone())));
+            declared
+                .channels
+                .extend(summary.channels.iter().map(|(k, v)| (*k, v.clone())));
+        }
+        let mut buffer = Vec::new();
+        let bytes: &[u8] = &self.map;
+        let limit = self.layout.data_end as usize;
+        let mut pos = MAGIC.len();
+        // Every record before `data_end` passed the structure scan.
+        while let Ok(Some(record)) = structure::record_at(bytes, pos, limit) {
+            pos = record.end() as usize;
+            let mut take = |offset: String, opcode: u8, body: &[u8]| -> Result<()> {
+                self.take_streamed(
+                    &offset,
+                    opcode,
+                    body,
+                    &mut declared,
+                    &mut report,
+                    policy,
+                    visit,
+                )
+            };
+            if record.opcode == mcap::records::op::CHUNK {
+                let Some(&i) = self.chunk_at.get(&record.offset) else {
+                    continue;
+                };
+                let chunk = &self.layout.chunks[i];
+                let records = match structure::chunk_records(bytes, chunk, &mut buffer) {
+                    Ok(records) => records,
+                    Err(e) => {
+                        let what = format!("the chunk at byte {}: {e}", chunk.offset);
+                        match policy {
+                            ReadPolicy::Strict => {
+                                return Err(self.damaged_at(chunk.offset, e));
+                            }
+                            ReadPolicy::IntactPart => {
+                                report.findings.push(format!(
+                                    "{}: {what}; its messages ({} to {}) are left out",
+                                    self.path.display(),
+                                    Timestamp::from_nanos(chunk.message_start_time),
+                                    Timestamp::from_nanos(chunk.message_end_time)
+                                ));
+                                continue;
+                            }
+                        }
+                    }
+                };
+                let inner = structure::for_each_inner(records, |r| {
+                    take(
+                        format!("byte {} of the chunk at byte {}", r.offset, chunk.offset),
+                        r.opcode,
+                        r.body,
+                    )
+                    .map_err(|e| e.to_string())
+                });
+                if let Err(e) = inner {
+                    match policy {
+                        ReadPolicy::Strict => {
+                            return Err(self.damaged_at(chunk.offset, e));
+                        }
+                        ReadPolicy::IntactPart => report.findings.push(format!(
+                            "{}: the chunk at byte {}: {e}; the rest of it is left out",
+                            self.path.display(),
+                            chunk.offset
+                        )),
+                    }
                 }
-                Err(e) if !self.complete => {
-                    let upto = match last_time {
-                        Some(t) => format!("up to log time {t}"),
-                        None => "no messages".to_string(),
-                    };
-                    report.truncated = Some(format!(
-                        "{}: truncated or damaged ({e}); read {} messages, {upto}",
-                        self.path.display(),
-                        report.messages
-                    ));
-                    break;
-                }
-                Err(e) => return Err(Error::mcap(&self.path, "reading messages", e)),
+            } else if matches!(
+                record.opcode,
+                mcap::records::op::SCHEMA | mcap::records::op::CHANNEL | mcap::records::op::MESSAGE
+            ) {
+                take(
+                    format!("byte {}", record.offset),
+                    record.opcode,
+                    record.body,
+                )?;
             }
         }
-        if !self.complete && report.truncated.is_none() {
-            report.truncated = Some(format!(
-                "{}: the file has no footer (truncated, or still being written); read {} messages",
+        let mut unknown: Vec<_> = declared.unknown.into_iter().collect();
+        unknown.sort_unstable();
+        for (id, (count, first)) in unknown {
+            let what = format!(
+                "{}: {count} message(s) on channel id {id}, which no channel record declares (the first at log time {}); left out",
                 self.path.display(),
-                report.messages
-            ));
+                Timestamp::from_nanos(first)
+            );
+            report.findings.push(what);
         }
         Ok(report)
     }
 
+    /// One schema, channel or message record of a stream.
+    fn take_streamed(
+        &self,
+        at: &str,
+        opcode: u8,
+        body: &[u8],
+        declared: &mut Declared,
+        report: &mut StreamReport,
+        policy: ReadPolicy,
+        visit: &mut dyn FnMut(RawMessage<'_>) -> Result<()>,
+    ) -> Result<()> {
+        use mcap::records::{Record as R, op};
+        let raw = RawRecord {
+            offset: 0,
+            opcode,
+            body,
+        };
+        let bad = |what: String| Error::Damaged {
+            path: self.path.clone(),
+            offset: 0,
+            reason: format!("{at}: {what}"),
+        };
+        match opcode {
+            op::SCHEMA => {
+                if let Ok(R::Schema { header, data }) = structure::parse(&raw) {
+                    declared.schemas.insert(
+                        header.id,
+                        Arc::new(mcap::Schema {
+                            id: header.id,
+                            name: header.name,
+                            encoding: header.encoding,
+                            data: data.into_owned().into(),
+                        }),
+                    );
+                } else {
+                    return Err(bad("a schema record does not parse".into()));
+                }
+            }
+            op::CHANNEL => {
+                let Ok(R::Channel(c)) = structure::parse(&raw) else {
+                    return Err(bad("a channel record does not parse".into()));
+                };
+                let schema = match c.schema_id {
+                    0 => None,
+                    id => Some(declared.schemas.get(&id).cloned().ok_or_else(|| {
+                        bad(format!(
+                            "channel `{}` names schema {id}, not declared before it",
+                            c.topic
+                        ))
+                    })?),
+                };
+                declared.channels.insert(
+                    c.id,
+                    Arc::new(mcap::Channel {
+                        id: c.id,
+                        topic: c.topic,
+                        schema,
+                        message_encoding: c.message_encoding,
+                        metadata: c.metadata,
+                    }),
+                );
+            }
+            op::MESSAGE => {
+                let Some(m) = MessageRecord::parse(body) else {
+                    return Err(bad(format!("a message record of {} bytes", body.len())));
+                };
+                let Some(channel) = declared.channels.get(&m.channel_id) else {
+                    if policy == ReadPolicy::Strict {
+                        return Err(bad(format!(
+                            "a message at log time {} is on channel id {}, which no channel record declares",
+                            Timestamp::from_nanos(m.log_time),
+                            m.channel_id
+                        )));
+                    }
+                    let entry = declared
+                        .unknown
+                        .entry(m.channel_id)
+                        .or_insert((0, m.log_time));
+                    entry.0 += 1;
+                    return Ok(());
+                };
+                let log_time = Timestamp::from_nanos(m.log_time);
+                visit(RawMessage {
+                    channel,
+                    sequence: m.sequence,
+                    log_time,
+                    publish_time: Timestamp::from_nanos(m.publish_time),
+                    data: m.data,
+                })?;
+                report.messages += 1;
+                report.last_log_time = Some(log_time);
+            }
+            _ => {}
+        }
+        Ok(())
+    }
+
+    fn damaged_at(&self, chunk: u64, reason: String) -> Error {
+        Error::Damaged {
+            path: self.path.clone(),
+            offset: chunk,
+            reason: format!("the chunk at byte {chunk}: {reason}"),
+        }
+    }
+
     /// The topics present (from the summary, or by scanning a file without one).
     pub fn topics(&self) -> Result<BTreeSet<String>> {
-        if let Some(summary) = &self.summary {
+        if let Some(summary) = &self.layout.summary {
             return Ok(summary.channels.values().map(|c| c.topic.clone()).collect());
         }
         let mut topics = BTreeSet::new();
@@ -216,70 +539,36 @@ impl LogFile {
         topic: &str,
         range: Option<(Timestamp, Timestamp)>,
     ) -> Result<Vec<Stamped<M>>> {
+        let full = (Timestamp::from_nanos(0), Timestamp::from_nanos(u64::MAX));
+        let path = &self.path;
+        if let Some(mut lists) =
+            self.read_topics_parallel(&[topic], range.unwrap_or(full), |_, t, data| {
+                decode::<M>(path, topic, t, data)
+            })?
+        {
+            return Ok(lists.pop().unwrap_or_default());
+        }
         let in_range = |t: Timestamp| range.is_none_or(|(a, b)| t >= a && t <= b);
         let mut out = Vec::new();
-        let indexed = self
-            .summary
-            .as_ref()
-            .filter(|s| !s.chunk_indexes.is_empty());
-        if let Some(summary) = indexed {
-            let mut options = IndexedReaderOptions::new().include_topics([topic.to_string()]);
-            if let Some((start, end)) = range {
-                options = options
-                    .starting_at(start.as_nanos())
-                    .ending_at(end.as_nanos());
+        let report = self.for_each_message(|m| {
+            if m.topic() == topic && in_range(m.log_time) {
+                let message = decode::<M>(&self.path, topic, m.log_time, m.data)?;
+                out.push(Stamped {
+                    log_time: m.log_time,
+                    publish_time: m.publish_time,
+                    message,
+                });
             }
-            let mut reader = IndexedReader::new_with_options(summary, options)
-                .map_err(|e| Error::mcap(&self.path, format!("indexing {topic}"), e))?;
-            while let Some(event) = reader.next_event() {
-                let event =
-                    event.map_err(|e| Error::mcap(&self.path, format!("reading {topic}"), e))?;
-                match event {
-                    IndexedReadEvent::ReadChunkRequest { offset, length } => {
-                        let start = usize::try_from(offset).unwrap_or(usize::MAX);
-                        let end = start.saturating_add(length);
-                        let Some(bytes) = self.map.get(start..end) else {
-                            return Err(Error::NotMcap {
-                                path: self.path.clone(),
-                                reason: format!(
-                                    "a chunk index points past the end of the file (offset {offset})"
-                                ),
-                            });
-                        };
-                        reader
-                            .insert_chunk_record_data(offset, bytes)
-                            .map_err(|e| {
-                                Error::mcap(&self.path, format!("chunk at offset {offset}"), e)
-                            })?;
-                    }
-                    IndexedReadEvent::Message { header, data } => {
-                        let log_time = Timestamp::from_nanos(header.log_time);
-                        let message = decode::<M>(&self.path, topic, log_time, data)?;
-                        out.push(Stamped {
-                            log_time,
-                            publish_time: Timestamp::from_nanos(header.publish_time),
-                            message,
-                        });
-                    }
-                }
+            Ok(())
+        })?;
+        // The damage itself is the file's (`damage`); what the read left out is noted.
+        let damage = self.damage();
+        for finding in report.findings {
+            if Some(&finding) != damage.as_ref() {
+                self.note(finding);
             }
-        } else {
-            let report = self.for_each_message(|m| {
-                if m.topic() == topic && in_range(m.log_time) {
-                    let message = decode::<M>(&self.path, topic, m.log_time, m.data)?;
-                    out.push(Stamped {
-                        log_time: m.log_time,
-                        publish_time: m.publish_time,
-                        message,
-                    });
-                }
-                Ok(())
-            })?;
-            if let Some(warning) = report.truncated {
-                eprintln!("warning: {warning}");
-            }
-            out.sort_by_key(|s| s.log_time);
         }
+        out.sort_by_key(|s| s.log_time);
         Ok(out)
     }
 
@@ -290,10 +579,9 @@ impl LogFile {
     /// of the topics it holds. Returns one list per topic, in log-time order — the same
     /// messages, in the same order, as [`read_topic`](Self::read_topic) with that range.
     ///
-    /// `Ok(None)` when the file has no chunk index, or a chunk uses a compression other
-    /// than zstd or none: the caller then reads with `read_topic`. The mapped pages of
-    /// each chunk are released once it is decoded, so the resident memory of a long read
-    /// does not grow with the file.
+    /// `Ok(None)` when the file has no chunk index: the caller then streams it. The mapped
+    /// pages of each chunk are released once it is decoded, so the resident memory of a
+    /// long read does not grow with the file.
     pub fn read_topics_parallel<T, F>(
         &self,
         topics: &[&str],
@@ -305,48 +593,40 @@ impl LogFile {
         F: Fn(usize, Timestamp, &[u8]) -> Result<T> + Sync,
     {
         use rayon::prelude::*;
-        let Some(summary) = self
-            .summary
-            .as_ref()
-            .filter(|s| !s.chunk_indexes.is_empty())
-        else {
+        let Some(summary) = self.indexed() else {
             return Ok(None);
         };
-        // channel id -> topic index
-        let wanted: Vec<(u16, usize)> = summary
-            .channels
-            .values()
-            .filter_map(|c| topics.iter().position(|t| *t == c.topic).map(|i| (c.id, i)))
-            .collect();
+        // channel id -> topic index (None: a channel not asked for)
+        let mut wanted: HashMap<u16, Option<usize>> = HashMap::new();
+        for c in summary.channels.values() {
+            wanted.insert(c.id, topics.iter().position(|t| *t == c.topic));
+        }
         let (start, end) = (range.0.as_nanos(), range.1.as_nanos());
-        let chunks: Vec<&mcap::records::ChunkIndex> = summary
-            .chunk_indexes
-            .iter()
-            .filter(|c| c.message_end_time >= start && c.message_start_time <= end)
-            .filter(|c| {
-                // Without message indexes a chunk cannot say what it holds: read it.
-                c.message_index_offsets.is_empty()
-                    || c.message_index_offsets
-                        .keys()
-                        .any(|id| wanted.iter().any(|(w, _)| w == id))
-            })
-            .collect();
-        if wanted.is_empty() {
+        let mut chunks: Vec<&Chunk> = Vec::new();
+        for index in &summary.chunk_indexes {
+            let overlaps = index.message_end_time >= start && index.message_start_time <= end;
+            // Without message indexes a chunk cannot say what it holds: read it.
+            let holds = index.message_index_offsets.is_empty()
+                || index
+                    .message_index_offsets
+                    .keys()
+                    .any(|id| wanted.get(id).is_some_and(Option::is_some));
+            if overlaps && holds {
+                let i = self.chunk_at[&index.chunk_start_offset];
+                chunks.push(&self.layout.chunks[i]);
+            }
+        }
+        if !wanted.values().any(Option::is_some) {
             return Ok(Some(topics.iter().map(|_| Vec::new()).collect()));
         }
-        if chunks
-            .iter()
-            .any(|c| c.compression != "zstd" && !c.compression.is_empty())
-        {
-            return Ok(None);
-        }
-        let per_chunk: Vec<Result<Vec<Vec<Stamped<T>>>>> = chunks
+        let per_chunk: Vec<Result<ChunkLists<T>>> = chunks
             .par_iter()
-            .map(|index| self.decode_chunk(index, topics.len(), &wanted, (start, end), &decode))
+            .map(|chunk| self.decode_chunk(chunk, topics.len(), &wanted, (start, end), &decode))
             .collect();
         let mut out: Vec<Vec<Stamped<T>>> = topics.iter().map(|_| Vec::new()).collect();
         for chunk in per_chunk {
-            for (all, mut part) in out.iter_mut().zip(chunk?) {
+            let Some(lists) = chunk? else { continue };
+            for (all, mut part) in out.iter_mut().zip(lists) {
                 all.append(&mut part);
             }
         }
@@ -359,116 +639,108 @@ impl LogFile {
     }
 
     /// Decompresses one chunk and decodes its messages of the `wanted` channels within
-    /// `[start, end]`; see [`read_topics_parallel`](Self::read_topics_parallel).
+    /// `[start, end]`; see [`read_topics_parallel`](Self::read_topics_parallel). `None`:
+    /// the chunk failed its checks and the policy is `IntactPart` (noted in findings).
     fn decode_chunk<T, F>(
         &self,
-        index: &mcap::records::ChunkIndex,
+        chunk: &Chunk,
         topic_count: usize,
-        wanted: &[(u16, usize)],
+        wanted: &HashMap<u16, Option<usize>>,
         (start, end): (u64, u64),
         decode: &F,
-    ) -> Result<Vec<Vec<Stamped<T>>>>
+    ) -> Result<ChunkLists<T>>
     where
         F: Fn(usize, Timestamp, &[u8]) -> Result<T>,
     {
         thread_local! {
             static BUFFER: std::cell::RefCell<Vec<u8>> = const { std::cell::RefCell::new(Vec::new()) };
         }
-        let offset = index.chunk_start_offset;
-        let bad = |reason: String| Error::NotMcap {
-            path: self.path.clone(),
-            reason: format!("the chunk at offset {offset}: {reason}"),
-        };
-        let data_offset = index
-            .compressed_data_offset()
-            .map_err(|e| Error::mcap(&self.path, format!("chunk at offset {offset}"), e))?;
-        let from = usize::try_from(data_offset).unwrap_or(usize::MAX);
-        let to = from.saturating_add(usize::try_from(index.compressed_size).unwrap_or(usize::MAX));
-        let Some(compressed) = self.map.get(from..to) else {
-            return Err(bad("its index points past the end of the file".into()));
-        };
-        let uncompressed_size = usize::try_from(index.uncompressed_size)
-            .ok()
-            .filter(|&n| n <= 1 << 32)
-            .ok_or_else(|| {
-                bad(format!(
-                    "{} bytes uncompressed is too large",
-                    index.uncompressed_size
-                ))
-            })?;
         let mut out: Vec<Vec<Stamped<T>>> = (0..topic_count).map(|_| Vec::new()).collect();
-        BUFFER.with_borrow_mut(|buffer| -> Result<()> {
-            let records: &[u8] = if index.compression.is_empty() {
-                compressed
-            } else {
-                buffer.clear();
-                buffer.reserve(uncompressed_size);
-                let n = zstd::bulk::Decompressor::new()
-                    .and_then(|mut d| d.decompress_to_buffer(compressed, buffer))
-                    .map_err(|e| bad(format!("zstd: {e}")))?;
-                if n != uncompressed_size {
-                    return Err(bad(format!(
-                        "{n} bytes decompressed where the chunk says {uncompressed_size}"
-                    )));
+        // A damaged chunk is a `String` error; a decode error passes through as it is.
+        let mut decoded: Option<Error> = None;
+        let checked = BUFFER.with_borrow_mut(|buffer| -> std::result::Result<(), String> {
+            let records = structure::chunk_records(&self.map, chunk, buffer)?;
+            structure::for_each_inner(records, |record| {
+                if record.opcode != mcap::records::op::MESSAGE {
+                    return Ok(()); // schemas, channels: the summary has them
                 }
-                buffer
-            };
-            let mut pos = 0usize;
-            while pos < records.len() {
-                let Some(head) = records.get(pos..pos + 9) else {
-                    return Err(bad(format!("a record cut short at byte {pos}")));
+                let m = MessageRecord::parse(record.body).ok_or_else(|| {
+                    format!(
+                        "byte {} of its records: a message record of {} bytes",
+                        record.offset,
+                        record.body.len()
+                    )
+                })?;
+                let Some(&topic) = wanted.get(&m.channel_id) else {
+                    return Err(format!(
+                        "byte {} of its records: a message at log time {} is on channel id {}, which no channel record declares",
+                        record.offset,
+                        Timestamp::from_nanos(m.log_time),
+                        m.channel_id
+                    ));
                 };
-                let opcode = head[0];
-                let len = u64::from_le_bytes(head[1..9].try_into().unwrap_or_default());
-                let body_start = pos + 9;
-                let body_end = usize::try_from(len)
-                    .ok()
-                    .and_then(|l| body_start.checked_add(l))
-                    .filter(|&e| e <= records.len())
-                    .ok_or_else(|| bad(format!("a record at byte {pos} runs past the chunk")))?;
-                let body = &records[body_start..body_end];
-                pos = body_end;
-                if opcode != 0x05 {
-                    continue; // schemas, channels: the summary has them
+                if m.log_time < chunk.message_start_time || m.log_time > chunk.message_end_time {
+                    return Err(format!(
+                        "byte {} of its records: a message at log time {} is outside the chunk's {} to {}",
+                        record.offset,
+                        Timestamp::from_nanos(m.log_time),
+                        Timestamp::from_nanos(chunk.message_start_time),
+                        Timestamp::from_nanos(chunk.message_end_time)
+                    ));
                 }
-                if body.len() < 22 {
-                    return Err(bad(format!("a message record of {} bytes", body.len())));
+                let Some(topic) = topic else { return Ok(()) };
+                if m.log_time < start || m.log_time > end || decoded.is_some() {
+                    return Ok(());
                 }
-                let le64 = |b: &[u8]| u64::from_le_bytes(b.try_into().unwrap_or_default());
-                let channel = u16::from_le_bytes([body[0], body[1]]);
-                let Some(&(_, topic)) = wanted.iter().find(|(id, _)| *id == channel) else {
-                    continue;
-                };
-                let log_time = le64(&body[6..14]);
-                if log_time < start || log_time > end {
-                    continue;
+                let log_time = Timestamp::from_nanos(m.log_time);
+                match decode(topic, log_time, m.data) {
+                    Ok(message) => out[topic].push(Stamped {
+                        log_time,
+                        publish_time: Timestamp::from_nanos(m.publish_time),
+                        message,
+                    }),
+                    Err(e) => decoded = Some(e),
                 }
-                let log_time = Timestamp::from_nanos(log_time);
-                let message = decode(topic, log_time, &body[22..])?;
-                out[topic].push(Stamped {
-                    log_time,
-                    publish_time: Timestamp::from_nanos(le64(&body[14..22])),
-                    message,
-                });
-            }
-            Ok(())
-        })?;
+                Ok(())
+            })
+        });
         // The chunk is decoded: give its mapped pages back (they are read again from the
         // page cache if anything needs them).
         // SAFETY: the map is read-only; MADV_DONTNEED on it only drops this process's view
         // of the pages, which a later access faults in again from the unchanged file.
         let _ = unsafe {
-            self.map
-                .unchecked_advise_range(memmap2::UncheckedAdvice::DontNeed, from, to - from)
+            self.map.unchecked_advise_range(
+                memmap2::UncheckedAdvice::DontNeed,
+                chunk.data.start,
+                chunk.data.len(),
+            )
         };
-        Ok(out)
+        match checked {
+            Err(reason) => match self.policy {
+                ReadPolicy::Strict => Err(self.damaged_at(chunk.offset, reason)),
+                ReadPolicy::IntactPart => {
+                    self.note(format!(
+                        "{}: the chunk at byte {}: {reason}; its messages ({} to {}) are left out",
+                        self.path.display(),
+                        chunk.offset,
+                        Timestamp::from_nanos(chunk.message_start_time),
+                        Timestamp::from_nanos(chunk.message_end_time)
+                    ));
+                    Ok(None)
+                }
+            },
+            Ok(()) => match decoded {
+                Some(e) => Err(e),
+                None => Ok(Some(out)),
+            },
+        }
     }
 
     /// The first and last log time of `topic`'s chunks, from the summary (`None` for a
     /// file without one, or without the topic). The bounds of the chunks that hold the
     /// topic, so they may be a little wider than its own messages.
     pub fn topic_time_bounds(&self, topic: &str) -> Option<(Timestamp, Timestamp)> {
-        let summary = self.summary.as_ref()?;
+        let summary = self.summary()?;
         let ids: Vec<u16> = summary
             .channels
             .values()
@@ -504,26 +776,14 @@ impl LogFile {
         self.read_topic(topic, None)
     }
 
-    /// Every metadata record, in file order.
+    /// Every metadata record of the data section (as far as it is intact), in file order.
     pub fn metadata_records(&self) -> Result<Vec<(String, Record)>> {
-        let mut out = Vec::new();
-        if let Some(summary) = &self.summary
-            && !summary.metadata_indexes.is_empty()
-        {
-            for index in &summary.metadata_indexes {
-                let m = mcap::read::metadata(&self.map, index)
-                    .map_err(|e| Error::mcap(&self.path, format!("metadata {}", index.name), e))?;
-                out.push((m.name, m.metadata));
-            }
-            return Ok(out);
-        }
-        for_each_record(&self.map, !self.complete, |record| {
-            if let mcap::records::Record::Metadata(m) = record {
-                out.push((m.name, m.metadata));
-            }
-        })
-        .map_err(|e| Error::mcap(&self.path, "scanning for metadata", e))?;
-        Ok(out)
+        Ok(self
+            .layout
+            .metadata
+            .iter()
+            .map(|m| (m.name.clone(), m.metadata.clone()))
+            .collect())
     }
 
     /// The metadata record `name` (the last one, if written more than once).
@@ -538,48 +798,13 @@ impl LogFile {
 
     /// `(name, media type, size in bytes)` of every attachment.
     pub fn attachments(&self) -> Result<Vec<(String, String, u64)>> {
-        if let Some(summary) = &self.summary
-            && !summary.attachment_indexes.is_empty()
-        {
-            return Ok(summary
-                .attachment_indexes
-                .iter()
-                .map(|a| (a.name.clone(), a.media_type.clone(), a.data_size))
-                .collect());
-        }
-        let mut out = Vec::new();
-        for_each_record(&self.map, !self.complete, |record| {
-            if let mcap::records::Record::Attachment { header, data, .. } = record {
-                out.push((header.name, header.media_type, data.len() as u64));
-            }
-        })
-        .map_err(|e| Error::mcap(&self.path, "scanning for attachments", e))?;
-        Ok(out)
+        Ok(self
+            .layout
+            .attachments
+            .iter()
+            .map(|a| (a.name.clone(), a.media_type.clone(), a.bytes))
+            .collect())
     }
-}
-
-fn enumset_options() -> enumset::EnumSet<Options> {
-    Options::ValidateChunkCrcs.into()
-}
-
-/// Visits the top-level records (metadata, attachments) in file order; on a truncated
-/// file stops quietly at the first damaged record.
-fn for_each_record<F>(bytes: &[u8], truncated: bool, mut visit: F) -> mcap::McapResult<()>
-where
-    F: FnMut(mcap::records::Record<'_>),
-{
-    let mut options = enumset::EnumSet::new();
-    if truncated {
-        options |= Options::IgnoreEndMagic;
-    }
-    for record in mcap::read::LinearReader::new_with_options(bytes, options)? {
-        match record {
-            Ok(r) => visit(r),
-            Err(_) if truncated => break,
-            Err(e) => return Err(e),
-        }
-    }
-    Ok(())
 }
 
 /// Decodes one JSON message as `M`; the error names the file, topic, log time and the
@@ -717,30 +942,51 @@ mod tests {
     }
 
     #[test]
-    fn a_damaged_chunk_is_an_error_naming_the_file() {
+    fn a_damaged_chunk_is_an_error_naming_the_file_and_chunk_or_left_out_when_asked() {
         let dir = tempfile::tempdir().expect("tempdir");
         let path = interleaved_log(dir.path());
         let mut bytes = std::fs::read(&path).expect("read");
-        let offset = {
+        let (chunk, offset, gyro_in_chunk) = {
             let log = LogFile::open(&path).expect("open");
             let index = &log.summary().expect("summary").chunk_indexes[3];
-            index.compressed_data_offset().expect("offset") as usize
+            let range = (
+                Timestamp::from_nanos(index.message_start_time),
+                Timestamp::from_nanos(index.message_end_time),
+            );
+            let gyro = log
+                .read_topic::<GyroRatesMsg>("/gyro/A", Some(range))
+                .expect("read");
+            (
+                index.chunk_start_offset,
+                index.compressed_data_offset().expect("offset") as usize,
+                gyro.len(),
+            )
         };
         for b in &mut bytes[offset..offset + 64] {
             *b = !*b;
         }
         let damaged = dir.path().join("damaged.mcap");
         std::fs::write(&damaged, &bytes).expect("write");
-        let log = LogFile::open(&damaged).expect("open");
-        let range = (Timestamp::from_nanos(0), Timestamp::from_nanos(u64::MAX));
-        let err = log
-            .read_topics_parallel(&["/gyro/A"], range, |_, _, _| Ok(()))
+        let err = LogFile::open(&damaged)
             .err()
             .map(|e| e.to_string())
             .unwrap_or_default();
         assert!(
-            err.contains("damaged.mcap") && err.contains("chunk at offset"),
+            err.contains("damaged.mcap") && err.contains(&format!("the chunk at byte {chunk}")),
             "{err}"
+        );
+        // Asked for the intact part: every chunk but the damaged one, and a finding.
+        let log = LogFile::open_with(&damaged, ReadPolicy::IntactPart).expect("open");
+        let all: Vec<Stamped<GyroRatesMsg>> = log.read_topic("/gyro/A", None).expect("read");
+        assert_eq!(all.len(), 5000 - gyro_in_chunk);
+        let report = log.for_each_message(|_| Ok(())).expect("stream");
+        assert!(
+            report
+                .findings
+                .iter()
+                .any(|f| f.contains(&format!("the chunk at byte {chunk}")) && f.contains("CRC")),
+            "{:?}",
+            report.findings
         );
     }
 }

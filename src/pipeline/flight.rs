@@ -12,7 +12,7 @@ use crate::io::convert;
 use crate::io::instrument::Instrument;
 use crate::io::messages::{GyroRatesMsg, StarCameraSolutionMsg};
 use crate::io::metadata::{self, Record};
-use crate::io::reader::decode;
+use crate::io::reader::{ReadPolicy, decode};
 use crate::io::topics::{self, GyroBoxId};
 use crate::io::{LogFile, Stamped};
 use crate::model::sensor::{GyroSample, StarCameraSolution, camera0_from_camera1};
@@ -27,9 +27,18 @@ pub struct Flight {
 }
 
 impl Flight {
-    /// Opens `path` and reads its `instrument` record (an empty one if it has none).
+    /// Opens `path` and reads its `instrument` record (an empty one if it has none); a
+    /// damaged or cut-short file is an error.
     pub fn open(path: &Path) -> Result<Flight> {
-        let log = LogFile::open(path)?;
+        Self::open_with(path, ReadPolicy::Strict)
+    }
+
+    /// [`open`](Self::open) under `policy` (`IntactPart`: as far as the file is intact).
+    pub fn open_with(path: &Path, policy: ReadPolicy) -> Result<Flight> {
+        let log = LogFile::open_with(path, policy)?;
+        if let Some(damage) = log.damage() {
+            eprintln!("warning: {damage}; reading the intact part");
+        }
         let instrument_record = log.metadata(metadata::INSTRUMENT)?.unwrap_or_default();
         let instrument = Instrument::from_record(path, metadata::INSTRUMENT, &instrument_record)?;
         Ok(Flight {

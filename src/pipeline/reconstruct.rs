@@ -267,6 +267,10 @@ pub fn reconstruct(
         bar.update(done, total);
     }
     bar.finish();
+    // Under --salvage: the chunks left out, each once.
+    for finding in flight.log().findings() {
+        eprintln!("warning: {finding}");
+    }
     if summary.solutions == 0 {
         // Without a fix there is no absolute attitude to integrate from.
         return Err(Error::NoMessages {

@@ -2,7 +2,7 @@
 //! to overwrite inputs, decode errors that name the field.
 
 use gyrostar::io::messages::{AttitudeMsg, GyroRatesMsg, StarCameraSolutionMsg};
-use gyrostar::io::reader::decode;
+use gyrostar::io::reader::{ReadPolicy, decode};
 use gyrostar::io::{LogFile, LogWriter, Provenance, topics};
 use gyrostar::model::time::Timestamp;
 
@@ -76,7 +76,7 @@ fn indexed_read_by_time_range_matches_the_stream() {
         })
         .expect("stream");
     assert_eq!(streamed, all.len());
-    assert!(report.truncated.is_none());
+    assert!(report.findings.is_empty(), "{:?}", report.findings);
 }
 
 #[test]
@@ -86,7 +86,18 @@ fn a_truncated_file_is_read_as_far_as_it_is_intact() {
     let bytes = std::fs::read(&path).expect("read");
     let cut = dir.path().join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() * 2 / 3]).expect("write");
-    let log = LogFile::open(&cut).expect("a truncated file still opens");
+    // Refused unless the intact part is asked for, and the refusal names the cut first.
+    let refused = LogFile::open(&cut)
+        .err()
+        .map(|e| e.to_string())
+        .unwrap_or_default();
+    assert!(
+        refused.starts_with(&format!("{}: cut short at byte ", cut.display()))
+            && refused.contains("last complete message at")
+            && refused.contains("messages readable"),
+        "{refused}"
+    );
+    let log = LogFile::open_with(&cut, ReadPolicy::IntactPart).expect("the intact part opens");
     assert!(!log.is_complete());
     let mut messages = 0u64;
     let report = log
@@ -95,12 +106,19 @@ fn a_truncated_file_is_read_as_far_as_it_is_intact() {
             Ok(())
         })
         .expect("stream");
-    let warning = report.truncated.expect("a warning that says how far");
+    let warning = report
+        .findings
+        .first()
+        .expect("a warning that says how far");
     assert!(
-        warning.contains("cut.mcap") && warning.contains("up to log time"),
+        warning.contains("cut.mcap") && warning.contains("cut short at byte"),
         "{warning}"
     );
     assert!(messages > 0, "the intact chunks are read");
+    assert!(
+        refused.contains(&format!("; {messages} messages readable")),
+        "{refused}"
+    );
     let full = LogFile::open(&path).expect("open");
     let mut total = 0u64;
     full.for_each_message(|_| {
