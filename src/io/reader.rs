@@ -83,9 +83,10 @@ pub struct StreamReport {
     pub findings: Vec<String>,
 }
 
-/// The schemas and channels a stream has met so far, by id.
+/// The schemas and channels a stream has met so far, by id, and how it reads.
 #[derive(Default)]
 struct Declared {
+    policy: ReadPolicy,
     schemas: HashMap<u16, Arc<mcap::Schema<'static>>>,
     channels: HashMap<u16, Arc<mcap::Channel<'static>>>,
     /// Messages on undeclared channel ids: (count, first log time) by id.
@@ -317,7 +318,10 @@ impl LogFile {
         if let Some(damage) = self.damage() {
             report.findings.push(damage);
         }
-        let mut declared = Declared::default();
+        let mut declared = Declared {
+            policy,
+            ..Declared::default()
+        };
         // A sound summary names the channels even where the data section is damaged.
         if let Some(summary) = &self.layout.summary {
             declared
@@ -335,15 +339,7 @@ impl LogFile {
         while let Ok(Some(record)) = structure::record_at(bytes, pos, limit) {
             pos = record.end() as usize;
             let mut take = |offset: String, opcode: u8, body: &[u8]| -> Result<()> {
-                self.take_streamed(
-                    &offset,
-                    opcode,
-                    body,
-                    &mut declared,
-                    &mut report,
-                    policy,
-                    visit,
-                )
+                self.take_streamed(&offset, opcode, body, &mut declared, &mut report, visit)
             };
             if record.opcode == mcap::records::op::CHUNK {
                 let Some(&i) = self.chunk_at.get(&record.offset) else {
@@ -422,7 +418,6 @@ impl LogFile {
         body: &[u8],
         declared: &mut Declared,
         report: &mut StreamReport,
-        policy: ReadPolicy,
         visit: &mut dyn FnMut(RawMessage<'_>) -> Result<()>,
     ) -> Result<()> {
         use mcap::records::{Record as R, op};
@@ -481,7 +476,7 @@ impl LogFile {
                     return Err(bad(format!("a message record of {} bytes", body.len())));
                 };
                 let Some(channel) = declared.channels.get(&m.channel_id) else {
-                    if policy == ReadPolicy::Strict {
+                    if declared.policy == ReadPolicy::Strict {
                         return Err(bad(format!(
                             "a message at log time {} is on channel id {}, which no channel record declares",
                             Timestamp::from_nanos(m.log_time),
