@@ -201,7 +201,7 @@ impl LogFile {
                         .map(|e| {
                             (
                                 chunk.offset,
-                                format!("the chunk at byte {}: {e}", chunk.offset),
+                                format!("{reason}: the chunk at byte {}: {e}", chunk.offset),
                             )
                         })
                 });
