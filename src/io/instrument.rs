@@ -16,6 +16,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{Error, Result};
 use crate::io::metadata::{Record, RecordReader, gyro_box_key, star_camera_key};
 use crate::io::topics::GyroBoxId;
+use crate::validate::Readable;
 
 /// How a box's biases are modelled, by name (conventions §4: `none` or `random_walk`).
 #[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -127,7 +128,10 @@ impl GyroBoxDescription {
             if let Some(x) = value
                 && !(x.is_finite() && x >= 0.0)
             {
-                return Err(bad(field, format!("must be finite and ≥ 0, got {x}")));
+                return Err(bad(
+                    field,
+                    format!("must be finite and ≥ 0, got {}", Readable(x)),
+                ));
             }
         }
         Ok(())

@@ -74,7 +74,10 @@ impl RealtimeOptions {
         if !(warmup_s.is_finite() && warmup_s >= 0.0) {
             return Err(Error::Config {
                 field: "--warmup".into(),
-                reason: format!("must be ≥ 0 seconds, got {warmup_s}"),
+                reason: format!(
+                    "must be ≥ 0 seconds, got {}",
+                    crate::validate::Readable(warmup_s)
+                ),
             });
         }
         Ok(RealtimeOptions {

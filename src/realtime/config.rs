@@ -22,7 +22,7 @@ use crate::model::astro::Observer;
 use crate::model::gyro::{GyroBox, GyroGeometry, MisalignmentAngles, RotationAngles};
 use crate::model::sensor::CoarseSensorKind;
 use crate::model::units::{arcsec_to_rad, deg_to_rad};
-use crate::validate::config_error;
+use crate::validate::{Readable, config_error};
 
 pub use crate::realtime::settings::{Preflight, SensorSettings, Settings};
 
@@ -260,7 +260,10 @@ fn check(field: &str, value: f64, ok: bool, reason: &str) -> Result<()> {
     if value.is_finite() && ok {
         Ok(())
     } else {
-        Err(config_error(field, format!("{reason}, got {value}")))
+        Err(config_error(
+            field,
+            format!("{reason}, got {}", Readable(value)),
+        ))
     }
 }
 

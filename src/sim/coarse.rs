@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 use crate::Error;
 use crate::model::sensor::{CoarseReading, CoarseSensorKind};
 use crate::model::units::{deg_to_rad, wrap_pi, wrap_two_pi};
+use crate::validate::Readable;
 
 /// The true pointing in the observer's horizontal frame, as the orchestration supplies it.
 #[derive(Copy, Clone, Debug, Default, PartialEq)]
@@ -314,7 +315,7 @@ fn check(prefix: &str, name: &str, value: f64, ok: bool, reason: &str) -> Result
     } else {
         Err(Error::Config {
             field: format!("{prefix}.{name}"),
-            reason: format!("{reason}, got {value}"),
+            reason: format!("{reason}, got {}", Readable(value)),
         })
     }
 }

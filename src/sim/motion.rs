@@ -26,6 +26,7 @@ use std::f64::consts::{PI, TAU};
 use super::gps::{MCMURDO_LAT_DEG, MCMURDO_LON_DEG};
 use crate::model::astro::{HorizontalPointing, Observer};
 use crate::model::units::{arcsec_to_rad, deg_to_rad, wrap_pi, wrap_two_pi};
+use crate::validate::Readable;
 use crate::{Error, Result};
 
 /// A parent pointing: where the gondola points in the horizontal frame.
@@ -149,14 +150,21 @@ pub(crate) fn require_in(field: &str, value: f64, min: f64, max: f64) -> Result<
     require(
         value.is_finite() && (min..=max).contains(&value),
         field,
-        || format!("{value} is not in [{min}, {max}]"),
+        || {
+            format!(
+                "{} is not in [{}, {}]",
+                Readable(value),
+                Readable(min),
+                Readable(max)
+            )
+        },
     )
 }
 
 /// `field` must be finite and above zero.
 pub(crate) fn require_positive(field: &str, value: f64) -> Result<()> {
     require(value.is_finite() && value > 0.0, field, || {
-        format!("{value} must be finite and positive")
+        format!("{} must be finite and positive", Readable(value))
     })
 }
 
