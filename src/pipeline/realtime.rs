@@ -261,10 +261,10 @@ pub fn load_inputs(log: &LogFile, config: &Config) -> Result<FlightInputs> {
         if !present.contains(topics::coarse(kind)) {
             continue;
         }
-        for m in log.read_topic::<CoarseReadingMsg>(topics::coarse(kind), None)? {
-            inputs
-                .coarse
-                .push((m.log_time, kind, convert::coarse_reading(&m.message)));
+        let topic = topics::coarse(kind);
+        for m in log.read_topic::<CoarseReadingMsg>(topic, None)? {
+            let reading = convert::coarse_reading(log.path(), topic, m.log_time, &m.message)?;
+            inputs.coarse.push((m.log_time, kind, reading));
         }
     }
     if present.contains(topics::GPS) {
