@@ -85,6 +85,21 @@ pub enum Error {
     #[error("config field `{field}`: {reason}")]
     Config { field: String, reason: String },
 
+    /// A config file does not parse or decode: where in the user's own file, and which
+    /// field (empty for a syntax error).
+    #[error("{}: line {line} column {column}: {}{reason}", path.display(), field_part(field))]
+    ConfigFile {
+        path: PathBuf,
+        line: usize,
+        column: usize,
+        field: String,
+        reason: String,
+    },
+
+    /// The directory an output is to go in does not exist.
+    #[error("output directory {} does not exist (for {})", dir.display(), output.display())]
+    OutputDirectoryMissing { dir: PathBuf, output: PathBuf },
+
     /// A numeric method failed in a way the caller must hear about.
     #[error("{stage} at {time}: {reason}")]
     Numeric {
@@ -92,6 +107,15 @@ pub enum Error {
         time: Timestamp,
         reason: String,
     },
+}
+
+/// `config field `F`: ` before a reason, or nothing when there is no field.
+fn field_part(field: &str) -> String {
+    if field.is_empty() {
+        String::new()
+    } else {
+        format!("config field `{field}`: ")
+    }
 }
 
 impl Error {

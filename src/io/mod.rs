@@ -1,6 +1,7 @@
 //! Everything that touches files or serde: the message wire types and their schemas, the
-//! topic catalogue, metadata records, and the MCAP writer and readers.
+//! topic catalogue, metadata records, config files, and the MCAP writer and readers.
 
+pub mod config_file;
 pub mod convert;
 pub mod inspect;
 pub mod instrument;

@@ -14,6 +14,7 @@ use serde::{Deserialize, Serialize};
 use crate::calib::{CalibConfig, CalibrationReport};
 use crate::error::{Error, Result};
 use crate::filter::{BiasModel, FilterConfig, GyroModel};
+use crate::io::config_file::ConfigText;
 use crate::io::instrument::{BiasModelKind, GyroBoxDescription, Instrument};
 use crate::io::metadata::{self, gyro_box_key};
 use crate::io::topics::GyroBoxId;
@@ -128,14 +129,10 @@ pub struct ReconstructConfig {
 }
 
 impl ReconstructConfig {
-    /// Reads a config file; unknown fields are errors naming the file and field.
+    /// Reads a config file; a syntax error, a wrong type or an unknown field is an error
+    /// naming the file, line, column and field.
     pub fn from_file(path: &Path) -> Result<Self> {
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-        let mut de = serde_json::Deserializer::from_str(&text);
-        serde_path_to_error::deserialize(&mut de).map_err(|e| Error::Config {
-            field: format!("{}: {}", path.display(), e.path()),
-            reason: e.into_inner().to_string(),
-        })
+        ConfigText::read(path)?.decode()
     }
 
     /// The config with `fit` added to the calibration's fitted quantities.

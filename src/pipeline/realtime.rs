@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::error::{Error, Result};
+use crate::io::config_file::ConfigText;
 use crate::io::convert;
 use crate::io::instrument::Instrument;
 use crate::io::messages::{
@@ -94,8 +95,7 @@ impl RealtimeOptions {
 /// Reads a real-time config file (as `--print-config` prints) over the defaults; errors
 /// name the file and the field.
 pub fn load_config(path: &Path) -> Result<Config> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    Config::from_json_overlay(&text).map_err(|e| match e {
+    Config::from_config_text(&ConfigText::read(path)?).map_err(|e| match e {
         Error::Config { field, reason } => Error::Config {
             field: format!("{}: {field}", path.display()),
             reason,

@@ -5,6 +5,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
+use crate::io::config_file::ConfigText;
 use crate::io::convert;
 use crate::io::messages::{
     AttitudeMsg, CoarseReadingMsg, FrameTransformMsg, GpsPositionMsg, GyroBiasTruthMsg,
@@ -138,24 +139,16 @@ fn resolve_config(args: &SimRequest) -> Result<SimConfig> {
 }
 
 /// Applies a JSON file's fields over `base` (fields absent from the file keep the
-/// base's values), with errors naming the file and the field.
+/// base's values), with errors naming the file, the line and column in it, and the field.
 pub fn merge_config_file(base: &SimConfig, path: &Path) -> Result<SimConfig> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    let overlay: serde_json::Value = serde_json::from_str(&text).map_err(|e| Error::Config {
-        field: path.display().to_string(),
-        reason: format!("not JSON: {e}"),
-    })?;
+    let file = ConfigText::read(path)?;
+    let overlay = file.parse()?;
     let mut merged = serde_json::to_value(base).map_err(|e| Error::Config {
         field: "(config)".into(),
         reason: e.to_string(),
     })?;
     merge_json(&mut merged, overlay);
-    let merged_text = merged.to_string();
-    let mut de = serde_json::Deserializer::from_str(&merged_text);
-    serde_path_to_error::deserialize(&mut de).map_err(|e| Error::Config {
-        field: format!("{}: {}", path.display(), e.path()),
-        reason: e.into_inner().to_string(),
-    })
+    file.decode_merged(merged)
 }
 
 fn merge_json(base: &mut serde_json::Value, overlay: serde_json::Value) {

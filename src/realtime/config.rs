@@ -17,6 +17,7 @@ use std::collections::BTreeMap;
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
+use crate::io::config_file::ConfigText;
 use crate::io::topics::GyroBoxId;
 use crate::model::astro::Observer;
 use crate::model::gyro::{GyroBox, GyroGeometry, MisalignmentAngles, RotationAngles};
@@ -284,15 +285,17 @@ impl RealtimeConfig {
     /// the document keep their defaults, also inside a sensor's section), then validated.
     /// Errors name the field (`magnetometer.sigma_deg`), also an unknown one.
     pub fn from_json_overlay(text: &str) -> Result<Self> {
-        let overlay: serde_json::Value = serde_json::from_str(text)
-            .map_err(|e| config_error("(config)", format!("not JSON: {e}")))?;
+        Self::from_config_text(&ConfigText::inline(text))
+    }
+
+    /// As [`from_json_overlay`](Self::from_json_overlay), from a config file: a syntax
+    /// or type error names the file, the line and column in it, and the field.
+    pub fn from_config_text(document: &ConfigText) -> Result<Self> {
+        let overlay = document.parse()?;
         let mut merged = serde_json::to_value(RealtimeConfig::default())
             .map_err(|e| config_error("(config)", e.to_string()))?;
         merge_json(&mut merged, overlay);
-        let merged_text = merged.to_string();
-        let mut de = serde_json::Deserializer::from_str(&merged_text);
-        let config: RealtimeConfig = serde_path_to_error::deserialize(&mut de)
-            .map_err(|e| config_error(e.path().to_string(), e.into_inner().to_string()))?;
+        let config: RealtimeConfig = document.decode_merged(merged)?;
         config.validate()?;
         Ok(config)
     }
