@@ -2,12 +2,20 @@
 //! `gyrostar` provenance record and the config attachment. Output is written whole or
 //! not at all: to `NAME.partial`, renamed on [`LogWriter::finish`], removed if dropped
 //! unfinished. It refuses to write over any of its inputs.
+//!
+//! Every `.partial` file being written is in a process-wide registry, so that an
+//! interruption (SIGINT, SIGTERM: `cli::interrupt`) can remove them all before the
+//! process exits, from another thread while the writers write ([`remove_partials_then`];
+//! unlinking an open file is safe on Unix). A file is created and registered, and
+//! renamed or removed and deregistered, under the registry's lock: the handler sees
+//! every partial file that exists, and none appears after it ran.
 
 use std::collections::{BTreeMap, HashMap};
 use std::fs::File;
-use std::io::BufWriter;
+use std::io::{BufWriter, Write};
 use std::marker::PhantomData;
 use std::path::{Path, PathBuf};
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
 use mcap::records::MessageHeader;
 
@@ -124,6 +132,94 @@ fn comparable(path: &Path) -> PathBuf {
     }
 }
 
+/// The `.partial` files being written (one entry per writer; see the module docs).
+static PARTIALS: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// The registry, also after a panic elsewhere while it was held (it stays a list).
+fn partials() -> MutexGuard<'static, Vec<PathBuf>> {
+    PARTIALS.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
+/// `output` + `.partial`.
+fn partial_path_of(output: &Path) -> PathBuf {
+    let mut name = output.as_os_str().to_owned();
+    name.push(".partial");
+    PathBuf::from(name)
+}
+
+/// Creates `output.partial` and registers it. A failure names `output` (the file the
+/// user asked for), and a missing directory says so in plain words.
+fn create_partial(output: &Path) -> Result<(PathBuf, File)> {
+    let partial = partial_path_of(output);
+    let mut registry = partials();
+    match File::create(&partial) {
+        Ok(file) => {
+            registry.push(partial.clone());
+            Ok((partial, file))
+        }
+        Err(e) => {
+            drop(registry);
+            let dir = output
+                .parent()
+                .filter(|d| !d.as_os_str().is_empty())
+                .unwrap_or(Path::new("."));
+            if e.kind() == std::io::ErrorKind::NotFound && !dir.exists() {
+                return Err(Error::OutputDirectoryMissing {
+                    dir: dir.to_path_buf(),
+                    output: output.to_path_buf(),
+                });
+            }
+            Err(Error::io(output, e))
+        }
+    }
+}
+
+/// Drops one registration of `partial` (the registry is held by the caller).
+fn deregister(registry: &mut Vec<PathBuf>, partial: &Path) {
+    if let Some(i) = registry.iter().position(|p| p == partial) {
+        registry.swap_remove(i);
+    }
+}
+
+/// Moves a finished `partial` into place as `output` and deregisters it.
+fn commit_partial(partial: &Path, output: &Path) -> Result<()> {
+    let mut registry = partials();
+    let renamed = std::fs::rename(partial, output).map_err(|e| Error::io(output, e));
+    if renamed.is_err() {
+        let _ = std::fs::remove_file(partial);
+    }
+    deregister(&mut registry, partial);
+    renamed
+}
+
+/// Removes an unfinished `partial` and deregisters it.
+fn abandon_partial(partial: &Path) {
+    let mut registry = partials();
+    let _ = std::fs::remove_file(partial);
+    deregister(&mut registry, partial);
+}
+
+/// Removes every `.partial` file being written, then runs `then` with the paths it
+/// removed, the registry still locked: no writer can create, rename or register a
+/// file until `then` returns (an interruption handler exits the process in it). For
+/// the signal handler; a writer thread may still be writing to a removed file, which on
+/// Unix only writes to an unlinked inode.
+pub fn remove_partials_then<T>(then: impl FnOnce(&[PathBuf]) -> T) -> T {
+    let registry = partials();
+    let mut removed = Vec::with_capacity(registry.len());
+    for partial in registry.iter() {
+        if std::fs::remove_file(partial).is_ok() {
+            removed.push(partial.clone());
+        }
+    }
+    then(&removed)
+}
+
+/// The `.partial` files being written now.
+pub fn partials_being_written() -> Vec<PathBuf> {
+    partials().clone()
+}
+
 /// `Err` when `path` is one of `inputs`, by whatever spelling (`./a`, `dir/../a`).
 pub fn refuse_inputs(path: &Path, inputs: &[&Path]) -> Result<()> {
     let target = comparable(path);
@@ -139,17 +235,19 @@ pub fn refuse_inputs(path: &Path, inputs: &[&Path]) -> Result<()> {
 /// not at all: to `path.partial`, then renamed. Refuses to write over any of `inputs`.
 pub fn write_file(path: &Path, bytes: &[u8], inputs: &[&Path]) -> Result<()> {
     refuse_inputs(path, inputs)?;
-    let mut partial_name = path.as_os_str().to_owned();
-    partial_name.push(".partial");
-    let partial_path = PathBuf::from(partial_name);
-    let written = std::fs::write(&partial_path, bytes)
-        .and_then(|()| File::open(&partial_path)?.sync_all())
-        .map_err(|e| Error::io(&partial_path, e))
-        .and_then(|()| std::fs::rename(&partial_path, path).map_err(|e| Error::io(path, e)));
-    if written.is_err() {
-        let _ = std::fs::remove_file(&partial_path);
+    let (partial_path, mut file) = create_partial(path)?;
+    let written = file
+        .write_all(bytes)
+        .and_then(|()| file.sync_all())
+        .map_err(|e| Error::io(&partial_path, e));
+    drop(file);
+    match written {
+        Ok(()) => commit_partial(&partial_path, path),
+        Err(e) => {
+            abandon_partial(&partial_path);
+            Err(e)
+        }
     }
-    written
 }
 
 impl LogWriter {
@@ -167,11 +265,8 @@ impl LogWriter {
         options: WriterOptions,
     ) -> Result<Self> {
         refuse_inputs(path, inputs)?;
-        let mut partial_name = path.as_os_str().to_owned();
-        partial_name.push(".partial");
-        let partial_path = PathBuf::from(partial_name);
-        let file = File::create(&partial_path).map_err(|e| Error::io(&partial_path, e))?;
-        let writer = mcap::WriteOptions::new()
+        let (partial_path, file) = create_partial(path)?;
+        let started = mcap::WriteOptions::new()
             .compression(Some(mcap::Compression::Zstd))
             .compression_level(options.zstd_level)
             .compression_threads(options.compression_threads)
@@ -179,7 +274,14 @@ impl LogWriter {
             .library(concat!("gyrostar ", env!("CARGO_PKG_VERSION")))
             .profile("")
             .create(BufWriter::with_capacity(1 << 20, file))
-            .map_err(|e| Error::mcap(&partial_path, "starting the file", e))?;
+            .map_err(|e| Error::mcap(&partial_path, "starting the file", e));
+        let writer = match started {
+            Ok(writer) => writer,
+            Err(e) => {
+                abandon_partial(&partial_path);
+                return Err(e);
+            }
+        };
         let mut log = LogWriter {
             writer: Some(writer),
             partial_path,
@@ -304,18 +406,24 @@ impl LogWriter {
         let Some(mut writer) = self.writer.take() else {
             unreachable!("LogWriter finished twice")
         };
-        writer
+        // From here `Drop` no longer removes the file: every failure must.
+        let closed = writer
             .finish()
-            .map_err(|e| Error::mcap(&path, "finishing the file", e))?;
-        let buffered = writer.into_inner();
-        let file = buffered
-            .into_inner()
-            .map_err(|e| Error::io(&path, e.into_error()))?;
-        file.sync_all().map_err(|e| Error::io(&path, e))?;
-        drop(file);
-        std::fs::rename(&self.partial_path, &self.final_path)
-            .map_err(|e| Error::io(&self.final_path, e))?;
-        Ok(())
+            .map_err(|e| Error::mcap(&path, "finishing the file", e))
+            .and_then(|_| {
+                let file = writer
+                    .into_inner()
+                    .into_inner()
+                    .map_err(|e| Error::io(&path, e.into_error()))?;
+                file.sync_all().map_err(|e| Error::io(&path, e))
+            });
+        match closed {
+            Ok(()) => commit_partial(&self.partial_path, &self.final_path),
+            Err(e) => {
+                abandon_partial(&self.partial_path);
+                Err(e)
+            }
+        }
     }
 
     /// Where the finished file will be.
@@ -328,7 +436,51 @@ impl Drop for LogWriter {
     fn drop(&mut self) {
         if self.writer.is_some() {
             // Unfinished: an error or a panic happened. Leave no half-written output.
-            let _ = std::fs::remove_file(&self.partial_path);
+            abandon_partial(&self.partial_path);
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dir() -> tempfile::TempDir {
+        tempfile::tempdir().expect("temporary directory")
+    }
+
+    #[test]
+    fn a_partial_file_is_registered_while_it_is_written() {
+        let dir = dir();
+        let out = dir.path().join("out.mcap");
+        let partial = partial_path_of(&out);
+        let log = LogWriter::create(&out, &[], Provenance::default()).expect("create");
+        assert!(partial.exists() && partials_being_written().contains(&partial));
+        log.finish().expect("finish");
+        assert!(out.exists() && !partial.exists());
+        assert!(!partials_being_written().contains(&partial));
+        let unfinished = LogWriter::create(&out, &[], Provenance::default()).expect("create");
+        drop(unfinished);
+        assert!(!partial.exists() && !partials_being_written().contains(&partial));
+        assert!(out.exists(), "the previous output stays");
+    }
+
+    #[test]
+    fn a_missing_output_directory_is_named_in_plain_words() {
+        let dir = dir();
+        let out = dir.path().join("no/such/out.json");
+        let e = write_file(&out, b"{}", &[]).expect_err("no directory");
+        let text = e.to_string();
+        assert!(
+            matches!(e, Error::OutputDirectoryMissing { .. })
+                && text.contains("does not exist")
+                && !text.contains(".partial"),
+            "{text}"
+        );
+        let e = LogWriter::create(&out, &[], Provenance::default())
+            .err()
+            .expect("no directory")
+            .to_string();
+        assert!(e.starts_with("output directory"), "{e}");
     }
 }
