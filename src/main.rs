@@ -1,9 +1,12 @@
-//! The `gyrostar` command: parses the command line, runs it, maps errors to exit codes.
+//! The `gyrostar` command: parses the command line, runs it, maps errors to exit codes
+//! (1; clap's own 2 for a command line it refuses; 130 and 143 for SIGINT and SIGTERM,
+//! which remove the outputs being written: `cli::interrupt`).
 
 use clap::Parser;
 
 fn main() {
     let cli = gyrostar::cli::Cli::parse();
+    gyrostar::cli::interrupt::install();
     if let Err(error) = gyrostar::cli::run(cli) {
         // One line, naming what went wrong and where; details on the following lines.
         eprintln!("gyrostar: error: {error}");

@@ -15,6 +15,7 @@ pub mod demo;
 pub mod evaluate;
 pub mod example;
 pub mod info;
+pub mod interrupt;
 pub mod realtime;
 pub mod reconstruct;
 pub mod simulate;
