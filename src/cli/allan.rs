@@ -9,6 +9,8 @@ use crate::pipeline::allan::{AllanOptions, allan_report, table, write_json, writ
 
 /// Arguments of `gyrostar allan`.
 #[derive(Clone, Debug, clap::Args)]
+// A negative number is a value, so that its own check says what is wrong with it.
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// The log with the gyro channels.
     pub log: PathBuf,

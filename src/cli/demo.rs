@@ -16,12 +16,14 @@ use crate::pipeline::simulate::parse_duration_s;
 
 /// Arguments of `gyrostar demo`.
 #[derive(Debug, clap::Args)]
+// A negative number is a value, so that its own check says what is wrong with it.
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// Where the logs, the report and the plots go.
     #[arg(long, default_value = "gyrostar-demo")]
     pub out: PathBuf,
     /// Flight length: seconds, or with a unit (90m, 2h).
-    #[arg(long, default_value = "2h", value_parser = parse_duration_s)]
+    #[arg(long, default_value = "2h", value_parser = parse_duration_s, allow_hyphen_values = true)]
     pub duration: f64,
     /// Random seed of the simulated flight.
     #[arg(long, default_value_t = 20121229)]

@@ -22,6 +22,8 @@ use crate::pipeline::evaluate::{
 
 /// Arguments of `gyrostar evaluate`.
 #[derive(Clone, Debug, clap::Args)]
+// A negative number is a value, so that its own check says what is wrong with it.
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// The reconstruction (`/reconstruction/attitude`, `/reconstruction/residuals`).
     pub recon: PathBuf,

@@ -9,6 +9,8 @@ use crate::pipeline::example::write_example;
 
 /// Arguments of `gyrostar example`.
 #[derive(Debug, clap::Args)]
+// A negative number is a value, so that its own check says what is wrong with it.
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// Output log.
     #[arg(short, long)]
@@ -20,6 +22,7 @@ pub struct Args {
 
 /// Writes the example log.
 pub fn run(args: &Args) -> Result<()> {
+    crate::validate::require_positive("--duration-s", args.duration_s)?;
     let config = serde_json::json!({ "duration_s": args.duration_s }).to_string();
     let mut log = LogWriter::create(&args.output, &[], Provenance::from_env(config, None))?;
     write_example(&mut log, args.duration_s)?;

@@ -21,6 +21,8 @@ use crate::pipeline::realtime::{self, RealtimeOptions, render_text};
 
 /// Arguments of `gyrostar realtime`.
 #[derive(Debug, clap::Args)]
+// A negative number is a value, so that its own check says what is wrong with it.
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// The flight log.
     #[arg(required_unless_present = "print_config")]

@@ -15,6 +15,8 @@ use crate::pipeline::{self, FitExtra, Flight, ReconstructOptions};
 
 /// Arguments of `gyrostar reconstruct`.
 #[derive(Debug, clap::Args)]
+// A negative number is a value, so that its own check says what is wrong with it.
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     #[command(flatten)]
     pub common: FlightArgs,

@@ -15,6 +15,8 @@ use crate::pipeline::simulate::{DEFAULT_PRESET, SimRequest, parse_duration_s, wr
 
 /// Arguments of `gyrostar simulate`.
 #[derive(Debug, clap::Args)]
+// A negative number is a value, so that its own check says what is wrong with it.
+#[command(allow_negative_numbers = true)]
 pub struct Args {
     /// Preset: white-noise, full-noise (default), ld-flight, raster, ground.
     #[arg(long, default_value = DEFAULT_PRESET)]
@@ -23,7 +25,7 @@ pub struct Args {
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Flight length: seconds, or with a unit (90m, 2h, 11d).
-    #[arg(long, value_parser = parse_duration_s)]
+    #[arg(long, value_parser = parse_duration_s, allow_hyphen_values = true)]
     pub duration: Option<f64>,
     /// Random seed.
     #[arg(long)]
