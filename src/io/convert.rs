@@ -37,9 +37,17 @@ pub const MAX_GYRO_RATE_RAD_S: f64 = 50.0;
 /// is no longer positive definite in f64.
 pub const MIN_SOLUTION_SIGMA_RAD: f64 = 1e-9;
 
-/// The largest σ a solution may claim, rad: an angle known no better than ±π says
-/// nothing about where the camera points.
+/// The largest σ a solution may claim on the sky or in roll, rad: an angle known no
+/// better than ±π says nothing about where the camera points. RA's own σ is
+/// `σ_sky / cos dec`, so it is bounded on the sky (`sigma_ra_rad·cos dec`), and beyond
+/// that only by [`MAX_SIGMA_RA_RAD`].
 pub const MAX_SOLUTION_SIGMA_RAD: f64 = PI;
+
+/// The largest `sigma_ra_rad`, rad. Near a pole RA is undefined and its σ grows without
+/// bound (`σ_sky / cos dec`; the simulator clamps cos dec at 1e-12, so a 1.5″ camera
+/// writes up to 7e6 rad). 1e12 rad keeps σ² = 1e24 far inside an f64, where the
+/// filter's update still weighs the solution as nothing in RA; 1e300 would overflow.
+pub const MAX_SIGMA_RA_RAD: f64 = 1e12;
 
 /// The largest magnitude of an angle taken modulo a turn (RA, roll, azimuth), rad. A
 /// writer may use [0, 2π), ±π, or unwrap a few turns; no convention writes 16 turns,
@@ -121,9 +129,9 @@ enum AngleKind {
 }
 
 /// A `/star_camera/N/solution` message as camera `camera`'s solution: angles finite
-/// (RA and roll within ±[`MAX_WRAPPED_ANGLE_RAD`], dec within ±90°), σ's within
-/// from [`MIN_SOLUTION_SIGMA_RAD`] to [`MAX_SOLUTION_SIGMA_RAD`]; the publish time no
-/// earlier than the log time.
+/// (RA and roll within ±[`MAX_WRAPPED_ANGLE_RAD`], dec within ±90°), σ's from
+/// [`MIN_SOLUTION_SIGMA_RAD`] to [`MAX_SOLUTION_SIGMA_RAD`] (RA's on the sky, and at
+/// most [`MAX_SIGMA_RA_RAD`]); the publish time no earlier than the log time.
 pub fn star_camera_solution(
     path: &Path,
     topic: &str,
@@ -169,15 +177,38 @@ pub fn star_camera_solution(
                 ),
             ));
         }
-        if value > MAX_SOLUTION_SIGMA_RAD {
+        let on_sky_rad = if field == "sigma_ra_rad" {
+            value * s.dec_rad.cos()
+        } else {
+            value
+        };
+        if on_sky_rad > MAX_SOLUTION_SIGMA_RAD {
+            let what = if field == "sigma_ra_rad" {
+                " on the sky (σ·cos dec)"
+            } else {
+                ""
+            };
             return Err(invalid(
                 path,
                 topic,
                 t,
                 field,
                 format!(
-                    "a σ of {} rad is above π: an angle that uncertain carries no information",
-                    Readable(value)
+                    "a σ of {} rad{what} is above π: an angle that uncertain carries no information",
+                    Readable(on_sky_rad)
+                ),
+            ));
+        }
+        if value > MAX_SIGMA_RA_RAD {
+            return Err(invalid(
+                path,
+                topic,
+                t,
+                field,
+                format!(
+                    "a σ of {} rad is above {} rad, where its square leaves the range the filter can weigh",
+                    Readable(value),
+                    Readable(MAX_SIGMA_RA_RAD)
                 ),
             ));
         }
@@ -444,6 +475,20 @@ mod tests {
             e.contains("sigma_dec_rad") && e.contains("1e-300") && e.contains("finer than any"),
             "{e}"
         );
+        // Near a pole RA's own σ is large and legitimate; its σ on the sky is what counts.
+        let pole = solution(|m| {
+            m.dec_rad = FRAC_PI_2 - 1e-9;
+            m.sigma_ra_rad = 7e3;
+        });
+        assert!(star_camera_solution(path, topic, 1, &pole).is_ok());
+        let e = star_camera_solution(path, topic, 1, &solution(|m| m.sigma_ra_rad = 7e3))
+            .expect_err("7e3 rad at dec −40°")
+            .to_string();
+        assert!(e.contains("on the sky") && e.contains("above π"), "{e}");
+        let e = star_camera_solution(path, topic, 1, &solution(|m| m.sigma_ra_rad = 1e300))
+            .expect_err("1e300")
+            .to_string();
+        assert!(e.contains("sigma_ra_rad"), "{e}");
     }
 
     #[test]
