@@ -21,6 +21,7 @@ use crate::eval::allan::{
     AllanPoint, MIN_INDEPENDENT_PAIRS, minimum, overlapping_adev, regularise, white_level,
 };
 use crate::eval::plots;
+use crate::io::convert;
 use crate::io::instrument::Instrument;
 use crate::io::messages::{AttitudeMsg, GyroRatesMsg};
 use crate::io::metadata;
@@ -241,6 +242,8 @@ fn channel(args: &AllanOptions, log: &LogFile, topic: &str) -> Result<ChannelRep
         if g.iter().any(|v| !v.is_finite()) {
             continue;
         }
+        // A finite reading no gyro can make (1e300 rad/s) is an error, not a sample.
+        convert::gyro_sample(log.path(), topic, r.log_time, &r.message)?;
         times.push(r.log_time);
         for i in 0..3 {
             values[i].push(rad_to_arcsec(g[i] - base[i]));
