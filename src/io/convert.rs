@@ -30,12 +30,14 @@ use crate::validate::Readable;
 /// field, not a rotation.
 pub const MAX_GYRO_RATE_RAD_S: f64 = 50.0;
 
-/// The smallest σ a star-camera solution may claim, rad (≈ 0.2 mas). A star camera
-/// resolves a frame to ~0.1–10″ (5e-7–5e-5 rad); even space astrometry's
-/// fine-guidance sensors stay above a milliarcsecond per frame. A smaller σ is no
-/// measurement, and its weight (1/σ² ≥ 1e18) swamps the filter's covariance until it
-/// is no longer positive definite in f64.
-pub const MIN_SOLUTION_SIGMA_RAD: f64 = 1e-9;
+/// The smallest σ a star-camera solution may claim, rad (≈ 0.2 µas). A star camera
+/// resolves a frame to ~0.1–10″ (5e-7–5e-5 rad), and even space astrometry reaches only
+/// ~10 µas (5e-11 rad) after years of averaging; the floor sits below that, where the
+/// noise-free tests' 1e-4″ (4.8e-10 rad) still passes, and the filter reconstructs
+/// 30 min white- and full-noise flights with every σ at it. A smaller σ is no
+/// measurement; at 1e-300 its weight 1/σ² overflows and the filter's covariance stops
+/// being positive definite, far from the cause.
+pub const MIN_SOLUTION_SIGMA_RAD: f64 = 1e-12;
 
 /// The largest σ a solution may claim on the sky or in roll, rad: an angle known no
 /// better than ±π says nothing about where the camera points. RA's own σ is
@@ -171,7 +173,7 @@ pub fn star_camera_solution(
                 t,
                 field,
                 format!(
-                    "a σ of {} rad is below {} rad (0.2 mas), finer than any star camera measures",
+                    "a σ of {} rad is below {} rad (0.2 µas), finer than any star camera measures",
                     Readable(value),
                     Readable(MIN_SOLUTION_SIGMA_RAD)
                 ),
