@@ -11,6 +11,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use crate::error::{Error, Result};
+use crate::io::config_file::ConfigText;
 use crate::io::convert;
 use crate::io::instrument::Instrument;
 use crate::io::messages::{
@@ -74,7 +75,10 @@ impl RealtimeOptions {
         if !(warmup_s.is_finite() && warmup_s >= 0.0) {
             return Err(Error::Config {
                 field: "--warmup".into(),
-                reason: format!("must be ≥ 0 seconds, got {warmup_s}"),
+                reason: format!(
+                    "must be ≥ 0 seconds, got {}",
+                    crate::validate::Readable(warmup_s)
+                ),
             });
         }
         Ok(RealtimeOptions {
@@ -91,8 +95,7 @@ impl RealtimeOptions {
 /// Reads a real-time config file (as `--print-config` prints) over the defaults; errors
 /// name the file and the field.
 pub fn load_config(path: &Path) -> Result<Config> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
-    Config::from_json_overlay(&text).map_err(|e| match e {
+    Config::from_config_text(&ConfigText::read(path)?).map_err(|e| match e {
         Error::Config { field, reason } => Error::Config {
             field: format!("{}: {field}", path.display()),
             reason,
@@ -258,10 +261,10 @@ pub fn load_inputs(log: &LogFile, config: &Config) -> Result<FlightInputs> {
         if !present.contains(topics::coarse(kind)) {
             continue;
         }
-        for m in log.read_topic::<CoarseReadingMsg>(topics::coarse(kind), None)? {
-            inputs
-                .coarse
-                .push((m.log_time, kind, convert::coarse_reading(&m.message)));
+        let topic = topics::coarse(kind);
+        for m in log.read_topic::<CoarseReadingMsg>(topic, None)? {
+            let reading = convert::coarse_reading(log.path(), topic, m.log_time, &m.message)?;
+            inputs.coarse.push((m.log_time, kind, reading));
         }
     }
     if present.contains(topics::GPS) {
