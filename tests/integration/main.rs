@@ -5,6 +5,7 @@ mod catalogue;
 mod cli_info;
 mod common;
 mod evaluate;
+mod fuzz;
 mod golden;
 mod io_logs;
 mod realtime;
