@@ -20,6 +20,11 @@ fn main() {
     let result = outcome.unwrap_or_else(|_| {
         let args: Vec<String> = std::env::args().skip(1).collect();
         let message = panic_message.lock().map(|m| m.clone()).unwrap_or_default();
+        // `gyrostar … | head`: stdout closed early is how a pipe ends, not a bug; the
+        // outputs were removed as the stack unwound. Quiet, as SIGPIPE would be.
+        if message.contains("failed printing to stdout") && message.contains("Broken pipe") {
+            std::process::exit(141);
+        }
         eprintln!(
             "gyrostar: error: internal error (a bug: please report it) running `{}`: {}",
             args.join(" "),

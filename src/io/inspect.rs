@@ -157,7 +157,12 @@ pub fn inspect(log: &LogFile) -> Result<LogInfo> {
         });
     }
 
-    let (library, profile) = (log.layout().library.clone(), log.layout().profile.clone());
+    // The header has no CRC of its own: withheld when the data section's fails.
+    let (library, profile) = if log.layout().data_crc_failed {
+        (String::new(), String::new())
+    } else {
+        (log.layout().library.clone(), log.layout().profile.clone())
+    };
     let mut warnings = report.findings;
     // The summary's count of messages per channel, against what was read.
     if let Some(stats) = log.summary().and_then(|s| s.stats.as_ref()) {
@@ -204,7 +209,12 @@ pub fn inspect(log: &LogFile) -> Result<LogInfo> {
         library,
         profile,
         complete: log.is_complete(),
-        warnings,
+        warnings: {
+            // What the metadata and attachment reads left out, after the stream's own.
+            let mut all = warnings;
+            all.extend(log.findings());
+            all
+        },
         messages: report.messages,
         start: start.map(|t| t.to_string()),
         end: end.map(|t| t.to_string()),

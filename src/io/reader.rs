@@ -196,14 +196,19 @@ impl LogFile {
                 // A data-section CRC names no chunk: find the one that fails its own.
                 let located = self.layout.chunks.iter().find_map(|chunk| {
                     let mut buffer = Vec::new();
-                    structure::chunk_records(&self.map, chunk, &mut buffer)
-                        .err()
-                        .map(|e| {
-                            (
-                                chunk.offset,
-                                format!("{reason}: the chunk at byte {}: {e}", chunk.offset),
-                            )
-                        })
+                    structure::chunk_records(
+                        &self.map,
+                        chunk,
+                        &mut buffer,
+                        self.layout.data_crc_failed,
+                    )
+                    .err()
+                    .map(|e| {
+                        (
+                            chunk.offset,
+                            format!("{reason}: the chunk at byte {}: {e}", chunk.offset),
+                        )
+                    })
                 });
                 let (offset, reason) = match located {
                     Some(found) if reason.contains("data section") => found,
@@ -332,6 +337,7 @@ impl LogFile {
                 .extend(summary.channels.iter().map(|(k, v)| (*k, v.clone())));
         }
         let mut buffer = Vec::new();
+        let mut unverified = 0u64;
         let bytes: &[u8] = &self.map;
         let limit = self.layout.data_end as usize;
         let mut pos = MAGIC.len();
@@ -346,7 +352,12 @@ impl LogFile {
                     continue;
                 };
                 let chunk = &self.layout.chunks[i];
-                let records = match structure::chunk_records(bytes, chunk, &mut buffer) {
+                let records = match structure::chunk_records(
+                    bytes,
+                    chunk,
+                    &mut buffer,
+                    self.layout.data_crc_failed,
+                ) {
                     Ok(records) => records,
                     Err(e) => {
                         let what = format!("the chunk at byte {}: {e}", chunk.offset);
@@ -390,12 +401,23 @@ impl LogFile {
                 record.opcode,
                 mcap::records::op::SCHEMA | mcap::records::op::CHANNEL | mcap::records::op::MESSAGE
             ) {
+                // Outside chunks only the data-section CRC vouches for a record.
+                if self.layout.data_crc_failed {
+                    unverified += 1;
+                    continue;
+                }
                 take(
                     format!("byte {}", record.offset),
                     record.opcode,
                     record.body,
                 )?;
             }
+        }
+        if unverified > 0 {
+            report.findings.push(format!(
+                "{}: {unverified} records outside chunks are left out: the data section fails its CRC and they have none of their own",
+                self.path.display()
+            ));
         }
         let mut unknown: Vec<_> = declared.unknown.into_iter().collect();
         unknown.sort_unstable();
@@ -654,7 +676,8 @@ impl LogFile {
         // A damaged chunk is a `String` error; a decode error passes through as it is.
         let mut decoded: Option<Error> = None;
         let checked = BUFFER.with_borrow_mut(|buffer| -> std::result::Result<(), String> {
-            let records = structure::chunk_records(&self.map, chunk, buffer)?;
+            let records =
+                structure::chunk_records(&self.map, chunk, buffer, self.layout.data_crc_failed)?;
             structure::for_each_inner(records, |record| {
                 if record.opcode != mcap::records::op::MESSAGE {
                     return Ok(()); // schemas, channels: the summary has them
@@ -772,13 +795,31 @@ impl LogFile {
     }
 
     /// Every metadata record of the data section (as far as it is intact), in file order.
+    /// None when the data-section CRC fails: metadata records have no CRC of their own,
+    /// so any of them may be the damaged part (a finding says so).
     pub fn metadata_records(&self) -> Result<Vec<(String, Record)>> {
+        if self.layout.data_crc_failed {
+            self.note_unverified("metadata", self.layout.metadata.iter().map(|m| &m.name));
+            return Ok(Vec::new());
+        }
         Ok(self
             .layout
             .metadata
             .iter()
             .map(|m| (m.name.clone(), m.metadata.clone()))
             .collect())
+    }
+
+    /// Notes the records outside chunks that a failed data-section CRC leaves unverified.
+    fn note_unverified<'a>(&self, what: &str, names: impl Iterator<Item = &'a String>) {
+        let names: Vec<&str> = names.map(String::as_str).collect();
+        if !names.is_empty() {
+            self.note(format!(
+                "{}: its {what} records ({}) are not used: the data section fails its CRC and they have none of their own",
+                self.path.display(),
+                names.join(", ")
+            ));
+        }
     }
 
     /// The metadata record `name` (the last one, if written more than once).
@@ -793,6 +834,13 @@ impl LogFile {
 
     /// `(name, media type, size in bytes)` of every attachment.
     pub fn attachments(&self) -> Result<Vec<(String, String, u64)>> {
+        if self.layout.data_crc_failed {
+            self.note_unverified(
+                "attachment",
+                self.layout.attachments.iter().map(|a| &a.name),
+            );
+            return Ok(Vec::new());
+        }
         Ok(self
             .layout
             .attachments

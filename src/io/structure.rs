@@ -179,9 +179,9 @@ pub struct Layout {
     /// stopped).
     pub data_end: u64,
     pub end: End,
-    /// Things that are not damage but a reader may mention (the summary's own problems
-    /// when the data section is intact are in `end`).
-    pub notes: Vec<String>,
+    /// The data-section CRC failed: the records outside chunks (metadata, attachments),
+    /// which have no CRC of their own, cannot be trusted.
+    pub data_crc_failed: bool,
 }
 
 impl Layout {
@@ -198,7 +198,7 @@ impl Layout {
             summary: None,
             data_end: MAGIC.len() as u64,
             end: End::Complete,
-            notes: Vec::new(),
+            data_crc_failed: false,
         };
         // Without the end magic the last record may be cut anywhere: walk to the file's
         // end. With it, the records stop before the end magic.
@@ -270,6 +270,7 @@ impl Layout {
         {
             let computed = crc32(&bytes[..data_end.offset as usize]);
             if computed != end.data_section_crc {
+                layout.data_crc_failed = true;
                 // The first damage is the one reported; the summary may still be sound
                 // (it has its own CRC), and then names the channels of the intact part.
                 layout.end = End::Damaged {
@@ -656,11 +657,13 @@ impl<'a> MessageRecord<'a> {
 }
 
 /// Decompresses `chunk` from `bytes` into `buffer` (when compressed) and checks its size
-/// and CRC; returns its records' bytes.
+/// and CRC; returns its records' bytes. `unverified_without_crc`: the data-section CRC
+/// failed, so a chunk without a CRC of its own cannot be trusted.
 pub fn chunk_records<'a>(
     bytes: &'a [u8],
     chunk: &Chunk,
     buffer: &'a mut Vec<u8>,
+    unverified_without_crc: bool,
 ) -> Result<&'a [u8], String> {
     let compressed = bytes
         .get(chunk.data.clone())
@@ -708,6 +711,12 @@ pub fn chunk_records<'a>(
             records.len(),
             chunk.uncompressed_size
         ));
+    }
+    if chunk.uncompressed_crc == 0 && unverified_without_crc {
+        return Err(
+            "it has no CRC of its own and the data section fails its CRC: it cannot be verified"
+                .into(),
+        );
     }
     if chunk.uncompressed_crc != 0 {
         let computed = crc32fast::hash(records);

@@ -2,7 +2,7 @@
 //! hides the cause. Each case runs the binary on one fault and checks the message's key
 //! words and the exit code: a gyro rate or a solution σ no sensor reports, a negative
 //! flag value, a config error (located in the user's own file), a missing output
-//! directory, a range printed readably; and SIGTERM / SIGINT during `simulate`, which
+//! directory, a range printed readably; and SIGTERM / SIGINT during `simulate` and `reconstruct`, which
 //! remove the `.partial` file and leave a previous output as it was.
 
 use std::fs::File;
@@ -284,12 +284,13 @@ impl Drop for Running {
     }
 }
 
-/// Starts a long `simulate` into `out`, waits for `out.partial`, sends `signal`, and
+/// Starts a long `gyrostar ARGS -o OUT`, waits for `out.partial`, sends `signal`, and
 /// returns the exit code and stderr.
-fn interrupt_simulate(out: &Path, signal: &str) -> (Option<i32>, String) {
+fn interrupt(args: &[&str], out: &Path, signal: &str) -> (Option<i32>, String) {
     let partial = PathBuf::from(format!("{}.partial", out.display()));
     let child = Command::new(env!("CARGO_BIN_EXE_gyrostar"))
-        .args(["simulate", "--duration", "6h", "--seed", "5", "-o"])
+        .args(args)
+        .arg("-o")
         .arg(out)
         .stdout(Stdio::null())
         .stderr(Stdio::piped())
@@ -325,18 +326,24 @@ fn interrupt_simulate(out: &Path, signal: &str) -> (Option<i32>, String) {
 fn assert_interrupt_cleans_up(signal: &str, name: &str, code: i32) {
     let dir = temp_dir();
     let out = dir.path().join("out.mcap");
+    let simulate = ["simulate", "--duration", "6h", "--seed", "5"];
+    assert_interrupt_of(&simulate, dir.path(), &out, signal, name, code);
+}
+
+/// Interrupts `args` writing `out` (which exists before) and checks what is left.
+fn assert_interrupt_of(args: &[&str], dir: &Path, out: &Path, signal: &str, name: &str, code: i32) {
     let previous = b"the previous output, not an MCAP file".to_vec();
-    std::fs::write(&out, &previous).expect("previous output");
-    let (exit, text) = interrupt_simulate(&out, signal);
+    std::fs::write(out, &previous).expect("previous output");
+    let (exit, text) = interrupt(args, out, signal);
     assert_eq!(exit, Some(code), "exit code; stderr: {text}");
     let line = format!(
         "gyrostar: interrupted ({name}); removed {}.partial",
         out.display()
     );
     assert!(text.lines().any(|l| l == line), "no `{line}` in: {text}");
-    assert_no_partial(dir.path());
+    assert_no_partial(dir);
     assert_eq!(
-        std::fs::read(&out).expect("previous output"),
+        std::fs::read(out).expect("previous output"),
         previous,
         "the previous output changed"
     );
@@ -350,4 +357,16 @@ fn sigterm_during_simulate_removes_the_partial_file_and_keeps_the_previous_outpu
 #[test]
 fn sigint_during_simulate_removes_the_partial_file_and_keeps_the_previous_output() {
     assert_interrupt_cleans_up("-INT", "SIGINT", 130);
+}
+
+#[test]
+fn sigterm_during_reconstruct_removes_the_partial_file_and_keeps_the_previous_output() {
+    // A 1 h flight: its reconstruction runs for a second or more after its output starts.
+    let dir = temp_dir();
+    let flight = dir.path().join("flight.mcap");
+    let f = flight.to_str().expect("path");
+    crate::common::run_ok(&["simulate", "--duration", "1h", "--seed", "5", "-o", f]);
+    let out = dir.path().join("recon.mcap");
+    let reconstruct = ["reconstruct", f, "--threads", "1"];
+    assert_interrupt_of(&reconstruct, dir.path(), &out, "-TERM", "SIGTERM", 143);
 }

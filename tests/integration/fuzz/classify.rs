@@ -131,11 +131,14 @@ fn u64_of(v: &Value, key: &str) -> u64 {
 }
 
 /// Whether an `info --json` report of a damaged file describes only what the undamaged
-/// file holds (`reference`): no channel, metadata record or attachment it lacks, no more
+/// file holds (`reference`): no channel, metadata record or attachment it lacks (leaving
+/// some out is allowed), no more
 /// messages per channel than it has, times within its span; `Err` says what is not.
 pub fn intact_part(report: &Value, reference: &Value) -> Result<(), String> {
+    // Withheld (empty) is not wrong: `info` leaves out the header's library and profile
+    // when a failed data-section CRC leaves them unverified.
     for key in ["library", "profile"] {
-        if report[key] != reference[key] {
+        if report[key] != reference[key] && report[key] != "" {
             return Err(format!(
                 "{key} {} instead of {}",
                 report[key], reference[key]
