@@ -212,7 +212,7 @@ pub fn inspect(log: &LogFile) -> Result<LogInfo> {
         warnings: {
             // What the metadata and attachment reads left out, after the stream's own.
             let mut all = warnings;
-            all.extend(log.findings());
+            all.extend(log.take_findings());
             all
         },
         messages: report.messages,

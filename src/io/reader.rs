@@ -277,9 +277,13 @@ impl LogFile {
         }
     }
 
-    /// What the reads so far left out (under [`ReadPolicy::IntactPart`]), each once.
-    pub fn findings(&self) -> Vec<String> {
-        self.findings.lock().map(|f| f.clone()).unwrap_or_default()
+    /// What the reads so far left out (under [`ReadPolicy::IntactPart`]), each once, and
+    /// not told yet: each call hands over the findings since the last.
+    pub fn take_findings(&self) -> Vec<String> {
+        self.findings
+            .lock()
+            .map(|mut f| std::mem::take(&mut *f))
+            .unwrap_or_default()
     }
 
     /// Keeps a finding (once).
@@ -456,15 +460,9 @@ impl LogFile {
         match opcode {
             op::SCHEMA => {
                 if let Ok(R::Schema { header, data }) = structure::parse(&raw) {
-                    declared.schemas.insert(
-                        header.id,
-                        Arc::new(mcap::Schema {
-                            id: header.id,
-                            name: header.name,
-                            encoding: header.encoding,
-                            data: data.into_owned().into(),
-                        }),
-                    );
+                    declared
+                        .schemas
+                        .insert(header.id, structure::schema_of(header, data));
                 } else {
                     return Err(bad("a schema record does not parse".into()));
                 }
@@ -482,16 +480,9 @@ impl LogFile {
                         ))
                     })?),
                 };
-                declared.channels.insert(
-                    c.id,
-                    Arc::new(mcap::Channel {
-                        id: c.id,
-                        topic: c.topic,
-                        schema,
-                        message_encoding: c.message_encoding,
-                        metadata: c.metadata,
-                    }),
-                );
+                declared
+                    .channels
+                    .insert(c.id, structure::channel_of(c, schema));
             }
             op::MESSAGE => {
                 let Some(m) = MessageRecord::parse(body) else {

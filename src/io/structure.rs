@@ -421,15 +421,7 @@ fn read_summary(
         summary_records += 1;
         match parse(&record).map_err(stop)? {
             Record::Schema { header, data } => {
-                schemas.insert(
-                    header.id,
-                    Arc::new(mcap::Schema {
-                        id: header.id,
-                        name: header.name,
-                        encoding: header.encoding,
-                        data: data.into_owned().into(),
-                    }),
-                );
+                schemas.insert(header.id, schema_of(header, data));
             }
             Record::Channel(c) => channel_records.push(c),
             Record::ChunkIndex(index) => summary.chunk_indexes.push(index),
@@ -488,20 +480,38 @@ fn read_summary(
                 ),
             })?)
         };
-        summary.channels.insert(
-            c.id,
-            Arc::new(mcap::Channel {
-                id: c.id,
-                topic: c.topic,
-                schema,
-                message_encoding: c.message_encoding,
-                metadata: c.metadata,
-            }),
-        );
+        summary.channels.insert(c.id, channel_of(c, schema));
     }
     summary.schemas = schemas;
     check_indexes(&summary, layout, message_indexes)?;
     Ok(Some(summary))
+}
+
+/// A schema record as the `mcap` crate's shared schema.
+pub fn schema_of(
+    header: records::SchemaHeader,
+    data: std::borrow::Cow<'_, [u8]>,
+) -> Arc<mcap::Schema<'static>> {
+    Arc::new(mcap::Schema {
+        id: header.id,
+        name: header.name,
+        encoding: header.encoding,
+        data: data.into_owned().into(),
+    })
+}
+
+/// A channel record, with its schema, as the `mcap` crate's shared channel.
+pub fn channel_of(
+    c: records::Channel,
+    schema: Option<Arc<mcap::Schema<'static>>>,
+) -> Arc<mcap::Channel<'static>> {
+    Arc::new(mcap::Channel {
+        id: c.id,
+        topic: c.topic,
+        schema,
+        message_encoding: c.message_encoding,
+        metadata: c.metadata,
+    })
 }
 
 /// Every index of the summary against the record it points to.

@@ -40,6 +40,9 @@ impl Flight {
             eprintln!("warning: {damage}; reading the intact part");
         }
         let instrument_record = log.metadata(metadata::INSTRUMENT)?.unwrap_or_default();
+        for finding in log.take_findings() {
+            eprintln!("warning: {finding}");
+        }
         let instrument = Instrument::from_record(path, metadata::INSTRUMENT, &instrument_record)?;
         Ok(Flight {
             log,

@@ -268,7 +268,7 @@ pub fn reconstruct(
     }
     bar.finish();
     // Under --salvage: the chunks left out, each once.
-    for finding in flight.log().findings() {
+    for finding in flight.log().take_findings() {
         eprintln!("warning: {finding}");
     }
     if summary.solutions == 0 {

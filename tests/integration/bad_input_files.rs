@@ -29,6 +29,18 @@ fn variant(dir: &Path, name: &str, bytes: &[u8]) -> PathBuf {
     path
 }
 
+/// `gyrostar reconstruct FLIGHT -o OUT EXTRA…`.
+fn reconstruct(flight: &Path, out: &Path, extra: &[&str]) -> Output {
+    let mut args = vec![
+        "reconstruct",
+        flight.to_str().expect("path"),
+        "-o",
+        out.to_str().expect("path"),
+    ];
+    args.extend_from_slice(extra);
+    gyrostar(&args)
+}
+
 fn stderr(out: &Output) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
@@ -142,12 +154,7 @@ fn a_flipped_bit_inside_a_zstd_chunk_is_refused_naming_the_chunk_and_left_out_wh
     damaged[(chunk.data.start + chunk.data.end) / 2] ^= 0x08;
     let bad = variant(dir.path(), "flip.mcap", &damaged);
     let out_path = dir.path().join("recon.mcap");
-    let out = gyrostar(&[
-        "reconstruct",
-        bad.to_str().expect("path"),
-        "-o",
-        out_path.to_str().expect("path"),
-    ]);
+    let out = reconstruct(&bad, &out_path, &[]);
     assert_refused(
         &out,
         &[
@@ -180,18 +187,37 @@ fn a_flipped_bit_inside_a_zstd_chunk_is_refused_naming_the_chunk_and_left_out_wh
         assert!(*n <= whole[topic], "{topic}: {n} > {}", whole[topic]);
     }
 
-    // --salvage: reconstructs around the chunk left out, and says so.
-    let out = gyrostar(&[
-        "reconstruct",
-        bad.to_str().expect("path"),
-        "--salvage",
-        "-o",
-        out_path.to_str().expect("path"),
-    ]);
+    // --salvage: the metadata has no CRC of its own, so with the data section's failing
+    // the instrument record is not used, and said before its absence is an error.
+    let out = reconstruct(&bad, &out_path, &["--salvage"]);
+    assert_refused(&out, &["instrument", "--config"]);
+    let err = stderr(&out);
+    assert!(
+        err.contains("reading the intact part")
+            && err.contains("metadata records (gyrostar, truth, instrument) are not used"),
+        "{err}"
+    );
+    // Given the instrument in a config: reconstructs around the chunk left out, and says so.
+    let log = LogFile::open(&path).expect("open");
+    let instrument = log
+        .metadata("instrument")
+        .expect("read")
+        .expect("instrument");
+    let value = |key: &str| -> f64 { instrument[key].parse().expect("a number") };
+    let config = serde_json::json!({"gyro_box": {"A": {
+        "readout_lag_s": value("gyro_box.A.readout_lag_s"),
+        "white_noise_rad_s": value("gyro_box.A.white_noise_rad_s"),
+    }}});
+    let config_path = variant(dir.path(), "instrument.json", config.to_string().as_bytes());
+    let out = reconstruct(
+        &bad,
+        &out_path,
+        &["--salvage", "--config", config_path.to_str().expect("path")],
+    );
     let err = stderr(&out);
     assert!(out.status.success(), "{err}");
     assert!(
-        err.contains("reading the intact part") && err.contains("left out"),
+        err.contains(&format!("the chunk at byte {}", chunk.offset)) && err.contains("left out"),
         "{err}"
     );
 }
@@ -242,12 +268,7 @@ fn a_message_on_an_undeclared_channel_id_is_an_error_and_a_finding_of_info() {
     let bad = variant(dir.path(), "channel.mcap", &bytes);
 
     let out_path = dir.path().join("recon.mcap");
-    let out = gyrostar(&[
-        "reconstruct",
-        bad.to_str().expect("path"),
-        "-o",
-        out_path.to_str().expect("path"),
-    ]);
+    let out = reconstruct(&bad, &out_path, &[]);
     assert_refused(
         &out,
         &[
@@ -289,12 +310,7 @@ fn damaged_indexes_are_refused_and_info_still_reads_every_message() {
         damaged[at] ^= 0x20;
         let bad = variant(dir.path(), &format!("summary{k}.mcap"), &damaged);
         let out_path = dir.path().join("recon.mcap");
-        let out = gyrostar(&[
-            "reconstruct",
-            bad.to_str().expect("path"),
-            "-o",
-            out_path.to_str().expect("path"),
-        ]);
+        let out = reconstruct(&bad, &out_path, &[]);
         assert_refused(&out, &[&format!("summary{k}.mcap"), "damaged at byte"]);
         // The data section is intact: info reads all of it, and says what is damaged.
         let (counts, warnings, out) = info_counts(&bad);
@@ -349,12 +365,7 @@ fn absurd_record_lengths_are_errors_not_aborts() {
         damaged[at..at + 8].copy_from_slice(&len.to_le_bytes());
         let bad = variant(dir.path(), "length.mcap", &damaged);
         let out_path = dir.path().join("recon.mcap");
-        let out = gyrostar(&[
-            "reconstruct",
-            bad.to_str().expect("path"),
-            "-o",
-            out_path.to_str().expect("path"),
-        ]);
+        let out = reconstruct(&bad, &out_path, &[]);
         assert_refused(
             &out,
             &[
@@ -396,12 +407,7 @@ fn a_cut_short_flight_is_named_first_with_what_is_readable() {
     let bytes = std::fs::read(&path).expect("read");
     let cut = variant(dir.path(), "cut.mcap", &bytes[..bytes.len() * 3 / 5]);
     let out_path = dir.path().join("recon.mcap");
-    let out = gyrostar(&[
-        "reconstruct",
-        cut.to_str().expect("path"),
-        "-o",
-        out_path.to_str().expect("path"),
-    ]);
+    let out = reconstruct(&cut, &out_path, &[]);
     assert_refused(
         &out,
         &[
@@ -416,13 +422,7 @@ fn a_cut_short_flight_is_named_first_with_what_is_readable() {
         "the cut is named, not its consequence"
     );
     // Asked for, the intact part is read; what it lacks is then named after the cut.
-    let out = gyrostar(&[
-        "reconstruct",
-        cut.to_str().expect("path"),
-        "--salvage",
-        "-o",
-        out_path.to_str().expect("path"),
-    ]);
+    let out = reconstruct(&cut, &out_path, &["--salvage"]);
     let err = stderr(&out);
     let first = err.lines().next().unwrap_or_default();
     assert!(
