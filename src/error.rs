@@ -52,6 +52,16 @@ pub enum Error {
         reason: String,
     },
 
+    /// A channel's log times go back or jump in a way no re-sorting repairs (a clock
+    /// set back or jumped forward: [`crate::io::timeline`]).
+    #[error("{}: topic {topic} at log time {log_time}: field `log_time`: {reason}", path.display())]
+    Time {
+        path: PathBuf,
+        topic: String,
+        log_time: Timestamp,
+        reason: String,
+    },
+
     /// A channel the command needs is not in the log.
     #[error("{}: no channel `{topic}` ({hint})", path.display())]
     MissingTopic {

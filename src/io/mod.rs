@@ -1,5 +1,6 @@
 //! Everything that touches files or serde: the message wire types and their schemas, the
-//! topic catalogue, metadata records, and the MCAP writer and readers.
+//! topic catalogue, metadata records, the MCAP writer and readers, and the time audit of a
+//! log's channels in file order.
 
 pub mod convert;
 pub mod inspect;
@@ -8,6 +9,7 @@ pub mod messages;
 pub mod metadata;
 pub mod reader;
 pub mod schemas;
+pub mod timeline;
 pub mod topics;
 pub mod writer;
 
