@@ -72,13 +72,14 @@ pub fn run(args: &Args) -> Result<()> {
     } else {
         let t = &summary.timing;
         println!(
-            "reconstructed {} samples: {} solutions, {} used, {} rejected, {} gaps ({} restarts); read {:.1} s, filter {:.1} s, write {:.1} s ({:.0} samples/s overall)",
+            "reconstructed {} samples: {} solutions, {} used, {} rejected, {} gaps ({} restarts){}; read {:.1} s, filter {:.1} s, write {:.1} s ({:.0} samples/s overall)",
             summary.samples,
             summary.solutions,
             summary.solutions_used,
             summary.rejected,
             summary.gaps,
             summary.restarts,
+            time_findings(&summary),
             t.read_s,
             t.filter_s,
             t.write_s,
@@ -86,4 +87,30 @@ pub fn run(args: &Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The time audit's findings for the summary line (empty for a clean log).
+fn time_findings(s: &pipeline::Summary) -> String {
+    let findings: Vec<String> = [
+        (s.gyro_out_of_order, "gyro samples out of order (re-sorted)"),
+        (s.gyro_duplicates, "duplicate gyro samples (used once)"),
+        (
+            s.solutions_out_of_order,
+            "solutions out of order (re-sorted)",
+        ),
+        (s.solution_duplicates, "duplicate solutions (used once)"),
+        (
+            s.solutions_outside_gyro_span,
+            "solutions outside the gyro span (not used)",
+        ),
+    ]
+    .into_iter()
+    .filter(|(n, _)| *n > 0)
+    .map(|(n, what)| format!("{n} {what}"))
+    .collect();
+    if findings.is_empty() {
+        String::new()
+    } else {
+        format!(", {}", findings.join(", "))
+    }
 }

@@ -2,7 +2,8 @@
 //! §3, §4, §7) on the filter's residual metric, alone.
 //!
 //! What it reads is what `reconstruct` reads (the box's gyros, the chosen cameras'
-//! solutions, the `instrument` record, the config), in windows of the flight
+//! solutions, the `instrument` record, the config), after the same time audit
+//! ([`Flight::audit_time`]), in windows of the flight
 //! (`calibrate.max_data_s`, `calibrate.window_s`). What it returns beside the fit is a
 //! reconstruction config — the input config with the fitted values as its
 //! `gyro_box.<X>` overrides and the fit's report in its `calibration` field — so that a
@@ -71,6 +72,7 @@ pub fn calibrate(
     let sources = flight.camera_sources(config, camera)?;
     let settings = &config.calibrate;
     settings.validate()?;
+    flight.audit_time(gyro_topic, &sources, config.filter.gap_limit_s)?;
     let plan = match flight.log().topic_time_bounds(gyro_topic) {
         Some((first, last)) => plan_windows(first, last, settings.max_data_s, settings.window_s),
         None => vec![(Timestamp::from_nanos(0), Timestamp::from_nanos(u64::MAX))],

@@ -2,8 +2,17 @@
 //! and its gyro and star-camera streams read through [`crate::io::convert`] into
 //! validated domain values, a span at a time (through the chunk index), so that memory
 //! does not grow with the flight.
+//!
+//! **Time.** [`Flight::audit_time`] checks the streams' log times in file order
+//! ([`crate::io::timeline`]) before they are read: it refuses a gyro clock set back or
+//! jumped forward, and tells on stderr what the reads then repair (messages out of order,
+//! re-sorted; duplicates; solutions outside the gyro span, which the filter does not use).
+//! The reads use a message at one log time once when its twins are the same, and refuse
+//! two different messages at one log time of a channel. `reconstruct` and `calibrate`
+//! audit before they read.
 
 use std::path::Path;
+use std::sync::Mutex;
 
 use nalgebra::Rotation3;
 
@@ -13,6 +22,7 @@ use crate::io::instrument::Instrument;
 use crate::io::messages::{GyroRatesMsg, StarCameraSolutionMsg};
 use crate::io::metadata::{self, Record};
 use crate::io::reader::decode;
+use crate::io::timeline::{self, Audit};
 use crate::io::topics::{self, GyroBoxId};
 use crate::io::{LogFile, Stamped};
 use crate::model::sensor::{GyroSample, StarCameraSolution, camera0_from_camera1};
@@ -24,7 +34,11 @@ pub struct Flight {
     log: LogFile,
     instrument_record: Record,
     instrument: Instrument,
+    /// The audits made so far: (gyro topic, solution topics, gap limit) and the result.
+    audits: Mutex<Vec<(AuditKey, Audit)>>,
 }
+
+type AuditKey = (String, Vec<String>, u64);
 
 impl Flight {
     /// Opens `path` and reads its `instrument` record (an empty one if it has none).
@@ -36,7 +50,36 @@ impl Flight {
             log,
             instrument_record,
             instrument,
+            audits: Mutex::new(Vec::new()),
         })
+    }
+
+    /// The time audit of `gyro_topic` and the solution topics of `sources`
+    /// ([`crate::io::timeline::audit`], with the filter's `gap_limit_s`): refuses a clock
+    /// set back or jumped forward on the gyro channel; the first time, tells on stderr
+    /// what the reads will repair or leave out. Made once per flight and question.
+    pub fn audit_time(
+        &self,
+        gyro_topic: &str,
+        sources: &[CameraSource],
+        gap_limit_s: f64,
+    ) -> Result<Audit> {
+        let topics: Vec<&str> = sources.iter().map(|s| s.topic.as_str()).collect();
+        let key: AuditKey = (
+            gyro_topic.to_string(),
+            topics.iter().map(|t| t.to_string()).collect(),
+            gap_limit_s.to_bits(),
+        );
+        let mut audits = self.audits.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some((_, audit)) = audits.iter().find(|(k, _)| *k == key) {
+            return Ok(audit.clone());
+        }
+        let audit = timeline::audit(&self.log, gyro_topic, &topics, gap_limit_s)?;
+        for note in time_notes(self.path(), &audit) {
+            eprintln!("{note}");
+        }
+        audits.push((key, audit.clone()));
+        Ok(audit)
     }
 
     /// The file.
@@ -130,7 +173,7 @@ impl Flight {
                 fixes.push(source.solution(self.path(), &s)?);
             }
         }
-        fixes.sort_by_key(|f| f.t);
+        once_per_time_solutions(self.path(), sources, &mut fixes)?;
         Ok(fixes)
     }
 
@@ -160,7 +203,9 @@ impl Flight {
                     .collect()
             })
             .collect::<Result<_>>()?;
-        Ok(parts.into_iter().flatten().collect())
+        let mut gyro: Vec<GyroSample> = parts.into_iter().flatten().collect();
+        once_per_time_gyro(self.path(), topic, &mut gyro)?;
+        Ok(gyro)
     }
 
     /// The gyro samples of `gyro_topic` and the solutions of `sources` (sorted by time, as
@@ -188,16 +233,17 @@ impl Flight {
                 })
             })?;
         let Some(mut lists) = read else {
-            let gyro = self
+            let mut gyro = self
                 .log
                 .read_topic::<GyroRatesMsg>(gyro_topic, Some(range))?
                 .into_iter()
                 .map(|s| convert::gyro_sample(path, gyro_topic, s.log_time, &s.message))
                 .collect::<Result<_>>()?;
+            once_per_time_gyro(path, gyro_topic, &mut gyro)?;
             let fixes = self.read_solutions(sources, Some(range))?;
             return Ok((gyro, fixes));
         };
-        let gyro = std::mem::take(&mut lists[0])
+        let mut gyro = std::mem::take(&mut lists[0])
             .into_iter()
             .filter_map(|s| match s.message {
                 BatchMessage::Gyro(sample) => Some(sample),
@@ -217,9 +263,96 @@ impl Flight {
                 }
             }
         }
-        fixes.sort_by_key(|f| f.t);
+        once_per_time_gyro(path, gyro_topic, &mut gyro)?;
+        once_per_time_solutions(path, sources, &mut fixes)?;
         Ok((gyro, fixes))
     }
+}
+
+/// Rule c of [`crate::io::timeline`] on samples sorted by time: a sample at the log time
+/// of the one before is used once when it is the same, refused when it differs.
+fn once_per_time_gyro(path: &Path, topic: &str, gyro: &mut Vec<GyroSample>) -> Result<()> {
+    if gyro.windows(2).all(|w| w[0].t != w[1].t) {
+        return Ok(());
+    }
+    if let Some(w) = gyro.windows(2).find(|w| w[0].t == w[1].t && w[0] != w[1]) {
+        return Err(Error::Time {
+            path: path.to_path_buf(),
+            topic: topic.to_string(),
+            log_time: w[0].t,
+            reason: format!(
+                "two different samples at this log time ({:?} and {:?} rad/s): refusing to choose",
+                w[0].rate_rad_s.as_slice(),
+                w[1].rate_rad_s.as_slice()
+            ),
+        });
+    }
+    gyro.dedup();
+    Ok(())
+}
+
+/// Rule c on solutions: sorted by time and camera, and a camera's solution at the log
+/// time of its one before used once when it is the same, refused when it differs.
+fn once_per_time_solutions(
+    path: &Path,
+    sources: &[CameraSource],
+    fixes: &mut Vec<StarCameraSolution>,
+) -> Result<()> {
+    fixes.sort_by_key(|f| (f.t, f.camera));
+    let twins = |a: &StarCameraSolution, b: &StarCameraSolution| a.t == b.t && a.camera == b.camera;
+    if let Some(w) = fixes
+        .windows(2)
+        .find(|w| twins(&w[0], &w[1]) && w[0] != w[1])
+    {
+        let topic = sources
+            .iter()
+            .find(|s| s.camera == w[0].camera)
+            .map(|s| s.topic.clone())
+            .unwrap_or_else(|| topics::star_camera_solution(w[0].camera));
+        return Err(Error::Time {
+            path: path.to_path_buf(),
+            topic,
+            log_time: w[0].t,
+            reason: "two different solutions of the camera at this log time: refusing to choose"
+                .into(),
+        });
+    }
+    fixes.dedup_by(|b, a| twins(a, b));
+    Ok(())
+}
+
+/// What a time audit tells a user: one line per finding, none for a clean log.
+pub fn time_notes(path: &Path, audit: &Audit) -> Vec<String> {
+    let file = path.display();
+    let mut notes = Vec::new();
+    for channel in std::iter::once(&audit.gyro).chain(&audit.events) {
+        if channel.out_of_order > 0 {
+            notes.push(format!(
+                "warning: {file}: {} message(s) of {} out of log-time order in the file, re-sorted (docs/channels.md, \"Time\")",
+                channel.out_of_order, channel.topic
+            ));
+        }
+        if channel.duplicates > 0 {
+            notes.push(format!(
+                "warning: {file}: {} duplicate message(s) of {} (at the log time of another), each log time used once",
+                channel.duplicates, channel.topic
+            ));
+        }
+    }
+    if let (Some((_, first)), Some((_, last))) = (
+        audit.outside_gyro_span.first(),
+        audit.outside_gyro_span.last(),
+    ) {
+        let span = match (audit.gyro.first, audit.gyro.last) {
+            (Some(a), Some(b)) => format!("{a} – {b}"),
+            _ => "none: no gyro samples".into(),
+        };
+        notes.push(format!(
+            "warning: {file}: {} star-camera solution(s) outside the gyro span ({span}) are not used: from {first} to {last}",
+            audit.outside_gyro_span.len()
+        ));
+    }
+    notes
 }
 
 /// A camera whose solutions are read: its topic, and the rotation into camera 0's frame.

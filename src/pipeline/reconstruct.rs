@@ -6,6 +6,11 @@
 //! alignment). The config overrides any of these, and gives the orientation angles, which
 //! are zero (R = O = I) until a calibration fits them ([`crate::pipeline::calibrate`](mod@crate::pipeline::calibrate)).
 //!
+//! Before it reads, the flight's log times are audited ([`Flight::audit_time`]): a gyro
+//! clock set back or jumped forward is refused; what the read repairs (messages out of
+//! order, duplicates) and the solutions outside the gyro span are counted in the
+//! [`Summary`] and told on stderr.
+//!
 //! [`reconstruct`] hands each segment's reconstruction, in time order, to a consumer;
 //! [`crate::pipeline::reconstruction_log::write_reconstruction`] is the one that writes the
 //! MCAP output, [`reconstruct_in_memory`] the one that keeps it.
@@ -84,6 +89,16 @@ pub struct Summary {
     pub rejected: usize,
     pub gaps: usize,
     pub restarts: usize,
+    /// Gyro samples out of log-time order in the file, re-sorted ([`crate::io::timeline`]).
+    pub gyro_out_of_order: u64,
+    /// Gyro samples at the log time of another, used once.
+    pub gyro_duplicates: u64,
+    /// Solutions out of log-time order in the file, re-sorted.
+    pub solutions_out_of_order: u64,
+    /// Solutions at the log time of another of their camera, used once.
+    pub solution_duplicates: u64,
+    /// Solutions before the first gyro sample or after the last, not used.
+    pub solutions_outside_gyro_span: u64,
     pub timing: Timing,
     /// With --calibrate: the fit's iterations, cost and termination.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -171,11 +186,12 @@ pub fn reconstruct(
         resolve_box(flight.path(), flight.instrument(), config, options.gyro_box)?;
     let gyro_topic = flight.gyro_topic(options.gyro_box)?;
     let sources = flight.camera_sources(config, options.camera)?;
+    let filter_config = options.filter_config();
+    let audit = flight.audit_time(gyro_topic, &sources, filter_config.gap_limit_s)?;
     let mut timing = Timing {
         read_s: started.elapsed().as_secs_f64(),
         ..Timing::default()
     };
-    let filter_config = options.filter_config();
     let plan = match flight.log().topic_time_bounds(gyro_topic) {
         Some((first, last)) => segments(
             first,
@@ -186,7 +202,14 @@ pub fn reconstruct(
         // No summary (a truncated log): one segment, read by streaming.
         None => vec![Segment::WHOLE],
     };
-    let mut summary = Summary::default();
+    let mut summary = Summary {
+        gyro_out_of_order: audit.gyro.out_of_order,
+        gyro_duplicates: audit.gyro.duplicates,
+        solutions_out_of_order: audit.events.iter().map(|c| c.out_of_order).sum(),
+        solution_duplicates: audit.events.iter().map(|c| c.duplicates).sum(),
+        solutions_outside_gyro_span: audit.outside_gyro_span.len() as u64,
+        ..Summary::default()
+    };
     let batch = rayon::current_num_threads().max(1);
     let mut bar = Progress::new("reconstruct", true);
     let mut done = 0u64;
