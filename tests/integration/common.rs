@@ -54,6 +54,104 @@ pub fn run_ok(args: &[&str]) -> Output {
     output
 }
 
+/// One message of a log as [`read_raw`] reads it and [`write_raw`] writes it: what a
+/// test may change to make a fault (times, sequence number, order, copies).
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawMessage {
+    pub topic: String,
+    pub log_time: u64,
+    pub publish_time: u64,
+    pub sequence: u32,
+    pub data: Vec<u8>,
+}
+
+/// A log in memory: its channels (with their schemas), metadata records, and messages
+/// in file order.
+#[derive(Clone, Debug)]
+pub struct RawLog {
+    pub channels: Vec<std::sync::Arc<mcap::Channel<'static>>>,
+    pub metadata: Vec<(String, gyrostar::io::metadata::Record)>,
+    pub messages: Vec<RawMessage>,
+}
+
+/// The messages of `path` whose topic passes `keep` (and their channels), in file
+/// order with the sequence numbers the file holds, and all its metadata records.
+pub fn read_raw(path: &Path, keep: &dyn Fn(&str) -> bool) -> RawLog {
+    let log = LogFile::open(path).expect("open log");
+    let channels = log
+        .summary()
+        .expect("summary")
+        .channels
+        .values()
+        .filter(|c| keep(&c.topic))
+        .cloned()
+        .collect();
+    let messages = mcap::MessageStream::new(log.bytes())
+        .expect("mcap")
+        .map(|m| m.expect("message"))
+        .filter(|m| keep(&m.channel.topic))
+        .map(|m| RawMessage {
+            topic: m.channel.topic.clone(),
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+            sequence: m.sequence,
+            data: m.data.into_owned(),
+        })
+        .collect();
+    RawLog {
+        channels,
+        metadata: log.metadata_records().expect("metadata"),
+        messages,
+    }
+}
+
+/// Writes `log` into `output`, the messages in the order given (file order is what the
+/// test says), in zstd chunks of 64 KiB.
+pub fn write_raw(log: &RawLog, output: &Path) {
+    let file = std::io::BufWriter::new(std::fs::File::create(output).expect("create"));
+    let mut writer = mcap::WriteOptions::new()
+        .chunk_size(Some(64 << 10))
+        .compression(Some(mcap::Compression::Zstd))
+        .create(file)
+        .expect("writer");
+    let mut ids = std::collections::BTreeMap::new();
+    for channel in &log.channels {
+        let schema = channel.schema.as_ref().expect("schema");
+        let schema_id = writer
+            .add_schema(&schema.name, &schema.encoding, &schema.data)
+            .expect("schema");
+        let id = writer
+            .add_channel(
+                schema_id,
+                &channel.topic,
+                &channel.message_encoding,
+                &channel.metadata,
+            )
+            .expect("channel");
+        ids.insert(channel.topic.clone(), id);
+    }
+    for m in &log.messages {
+        let header = mcap::records::MessageHeader {
+            channel_id: ids[&m.topic],
+            sequence: m.sequence,
+            log_time: m.log_time,
+            publish_time: m.publish_time,
+        };
+        writer
+            .write_to_known_channel(&header, &m.data)
+            .expect("write");
+    }
+    for (name, metadata) in &log.metadata {
+        writer
+            .write_metadata(&mcap::records::Metadata {
+                name: name.clone(),
+                metadata: metadata.clone(),
+            })
+            .expect("metadata");
+    }
+    writer.finish().expect("finish");
+}
+
 /// Simulates `config` into `path` through the library (what `gyrostar simulate` runs).
 pub fn simulate(config: &SimConfig, path: &Path) {
     write_flight(config, path, &[], Provenance::default(), false).expect("simulate");

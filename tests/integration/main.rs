@@ -1,5 +1,6 @@
 //! gyrostar's integration tests: one binary, one module per area.
 
+mod bad_input_time;
 mod calibrate;
 mod catalogue;
 mod cli_info;
