@@ -84,6 +84,15 @@ pub struct Channel<M> {
     _message: PhantomData<fn(M)>,
 }
 
+impl<M> Channel<M> {
+    /// `count` messages the publisher numbered were lost before the next one (a telemetry
+    /// gap): the next message's sequence number is that much later, so the log shows the
+    /// loss ([`crate::io::timeline`] reads it as a gap, not a clock jump).
+    pub fn lost(&mut self, count: u32) {
+        self.sequence = self.sequence.wrapping_add(count);
+    }
+}
+
 /// Writes one MCAP log. See the module docs.
 pub struct LogWriter {
     writer: Option<mcap::Writer<BufWriter<File>>>,

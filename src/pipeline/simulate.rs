@@ -325,6 +325,19 @@ impl FlightSink for McapSink<'_> {
         }
     }
 
+    /// The flight computer numbers every reading, so a telemetry gap leaves its
+    /// sequence numbers out of `/gyro/<box>` (docs/channels.md, "Time").
+    fn gyro_lost(&mut self, id: GyroBoxId, _t: Timestamp) -> Result<()> {
+        let i = box_index(id);
+        if self.gyro[i].is_none() {
+            self.gyro[i] = Some(self.log.channel(topics::gyro(id))?);
+        }
+        if let Some(ch) = self.gyro[i].as_mut() {
+            ch.lost(1);
+        }
+        Ok(())
+    }
+
     fn gps(&mut self, t: Timestamp, o: &Observer) -> Result<()> {
         let (lat_deg, lon_deg, alt_m) = (rad_to_deg(o.lat_rad), rad_to_deg(o.lon_rad), o.alt_m);
         self.log.write(

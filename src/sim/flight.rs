@@ -49,6 +49,10 @@ pub trait FlightSink {
     -> Result<()>;
     /// A box's readings over [t, t_next).
     fn gyro(&mut self, gyro_box: GyroBoxId, t: Timestamp, rate_rad_s: [f64; 3]) -> Result<()>;
+    /// A box's reading at `t` lost in a telemetry gap (its number is not reused).
+    fn gyro_lost(&mut self, _gyro_box: GyroBoxId, _t: Timestamp) -> Result<()> {
+        Ok(())
+    }
     /// The GPS position.
     fn gps(&mut self, t: Timestamp, observer: &Observer) -> Result<()>;
     /// An image taken (mid-exposure `t`), solved or not.
@@ -578,7 +582,9 @@ pub fn simulate(
                 });
             }
             // A telemetry gap loses the reading only: the noise and bias went on.
-            if !b.config.in_gap(t.seconds_since(start)) {
+            if b.config.in_gap(t.seconds_since(start)) {
+                sink.gyro_lost(b.drawn.id, t)?;
+            } else {
                 sink.gyro(b.drawn.id, t, reading)?;
             }
             if k.is_multiple_of(config.output.truth_bias_every_samples) {

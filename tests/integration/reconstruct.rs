@@ -444,9 +444,14 @@ fn rewrite_with_outliers(
     let in_gap =
         |t: gyrostar::model::time::Timestamp| (gap.0..gap.1).contains(&t.seconds_since(t0));
     let mut channel = out.channel::<GyroRatesMsg>(topics::GYRO_A).expect("ch");
-    for s in gyro.iter().filter(|s| !in_gap(s.log_time)) {
-        out.write(&mut channel, s.log_time, s.publish_time, &s.message)
-            .expect("write");
+    for s in &gyro {
+        if in_gap(s.log_time) {
+            // Lost in telemetry: the sequence numbers show it (else a clock jump).
+            channel.lost(1);
+        } else {
+            out.write(&mut channel, s.log_time, s.publish_time, &s.message)
+                .expect("write");
+        }
     }
     let topic = topics::star_camera_solution(0);
     let solutions = log
