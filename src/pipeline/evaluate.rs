@@ -11,6 +11,11 @@
 //! times and the `instrument` record. Without `--truth` the instrument is looked for in
 //! RECON.mcap. Samples are matched by log time exactly. What cannot be computed is said
 //! in the report's `unavailable`.
+//!
+//! The inputs' log times are audited first (`audit_inputs`, docs/channels.md "Time"): a
+//! clock set back in `/reconstruction/attitude` or `/truth/attitude` is refused, messages
+//! out of order are re-sorted and told; a sample or residual written twice counts once,
+//! and two different ones at one log time are refused, so neither changes a metric.
 
 use std::collections::{BTreeMap, BTreeSet, HashMap};
 use std::path::{Path, PathBuf};
@@ -30,6 +35,7 @@ use crate::io::messages::{
     GyroBiasTruthMsg, ResidualMsg, StarCameraSolutionMsg,
 };
 use crate::io::metadata::{self, Record, RecordReader, star_camera_key};
+use crate::io::timeline;
 use crate::io::topics::{self, GyroBoxId};
 use crate::io::writer::write_file;
 use crate::io::{LogFile, LogWriter, Provenance};
@@ -37,6 +43,7 @@ use crate::model::attitude::{Attitude, SkyDifference, sky_difference};
 use crate::model::sensor::camera0_from_camera1;
 use crate::model::time::Timestamp;
 use crate::model::units::{arcsec_to_rad, rad_to_arcsec};
+use crate::pipeline::flight::time_notes;
 
 /// The metadata record `evaluate -o` writes the report into.
 pub const EVALUATION_RECORD: &str = "evaluation";
@@ -166,9 +173,13 @@ fn read_reconstruction(log: &LogFile) -> Result<(Vec<Timestamp>, Vec<Attitude>, 
     let mut times = Vec::with_capacity(messages.len());
     let mut attitudes = Vec::with_capacity(messages.len());
     let mut sigmas = Vec::with_capacity(messages.len());
-    for m in &messages {
+    for (k, m) in messages.iter().enumerate() {
         let a = &m.message;
         let t = m.log_time;
+        // A duplicate (the same estimate at the same log time) is used once.
+        if k > 0 && messages[k - 1].log_time == t && messages[k - 1].message == *a {
+            continue;
+        }
         for (field, value) in [
             ("ra_rad", a.ra_rad),
             ("dec_rad", a.dec_rad),
@@ -204,7 +215,7 @@ fn read_reconstruction(log: &LogFile) -> Result<(Vec<Timestamp>, Vec<Attitude>, 
                 topic,
                 t,
                 "log_time",
-                "two samples at the same log time".into(),
+                "two different samples at the same log time".into(),
             ));
         }
         times.push(t);
@@ -226,8 +237,30 @@ fn read_residuals(log: &LogFile) -> Result<(Vec<(Timestamp, ResidualMsg)>, usize
     )?;
     let mut used = Vec::with_capacity(messages.len());
     let mut rejected = 0;
+    // The residuals at the current log time, one per camera.
+    let mut at_time: (Timestamp, Vec<ResidualMsg>) = (Timestamp(0), Vec::new());
     for m in messages {
         let r = &m.message;
+        if at_time.0 != m.log_time {
+            at_time = (m.log_time, Vec::new());
+        }
+        // A solution's residual once: a duplicate is dropped, two different ones refused.
+        if let Some(twin) = at_time.1.iter().find(|p| p.camera == r.camera) {
+            if twin == r {
+                continue;
+            }
+            return Err(invalid(
+                log.path(),
+                topic,
+                m.log_time,
+                "log_time",
+                format!(
+                    "two different residuals of camera {} at the same log time",
+                    r.camera
+                ),
+            ));
+        }
+        at_time.1.push(*r);
         if r.rejected {
             rejected += 1;
             continue;
@@ -289,6 +322,21 @@ fn align_truth(
         match truth.get(j) {
             Some(s) if s.log_time == t => {
                 let m = &s.message;
+                if let Some(twin) = truth
+                    .get(j + 1)
+                    .filter(|n| n.log_time == t && n.message != *m)
+                {
+                    return Err(invalid(
+                        flight.path(),
+                        topic,
+                        t,
+                        "log_time",
+                        format!(
+                            "two different samples at the same log time (dec {} and {} rad)",
+                            m.dec_rad, twin.message.dec_rad
+                        ),
+                    ));
+                }
                 out.push(Attitude::new(m.ra_rad, m.dec_rad, m.roll_rad));
             }
             other => {
@@ -364,6 +412,37 @@ fn read_solutions(
     Ok((out, sources))
 }
 
+/// The time audit of the inputs ([`crate::io::timeline`], docs/channels.md "Time"): a
+/// reconstruction or truth whose time goes back over time already covered (a clock set
+/// back) is refused; what the reads repair (messages out of order, re-sorted; duplicates,
+/// used once) is told on stderr. Forward steps are not judged: a reconstruction's
+/// sequence numbers count what was written, not what was sampled.
+fn audit_inputs(recon: &LogFile, flight: Option<&LogFile>) -> Result<()> {
+    let mut audits = vec![(
+        recon,
+        timeline::audit(
+            recon,
+            topics::RECONSTRUCTION_ATTITUDE,
+            &[topics::RECONSTRUCTION_RESIDUALS],
+            f64::INFINITY,
+        )?,
+    )];
+    if let Some(flight) = flight {
+        audits.push((
+            flight,
+            timeline::audit(flight, topics::TRUTH_ATTITUDE, &[], f64::INFINITY)?,
+        ));
+    }
+    for (log, mut audit) in audits {
+        // Residuals exist only where the reconstruction does; nothing is left out.
+        audit.outside_gyro_span.clear();
+        for note in time_notes(log.path(), &audit) {
+            eprintln!("{note}");
+        }
+    }
+    Ok(())
+}
+
 /// The median spacing of the samples, s.
 fn sample_period_s(times: &[Timestamp]) -> Option<f64> {
     let mut spacings: Vec<u64> = times.windows(2).map(|w| w[1].0 - w[0].0).collect();
@@ -378,6 +457,7 @@ fn sample_period_s(times: &[Timestamp]) -> Option<f64> {
 pub fn load(args: &EvaluateRequest) -> Result<Loaded> {
     let recon = LogFile::open(&args.recon)?;
     let flight = args.truth.as_deref().map(LogFile::open).transpose()?;
+    audit_inputs(&recon, flight.as_ref())?;
     let mut context = ReportContext {
         reconstruction: file_name(&args.recon),
         truth: args.truth.as_deref().map(file_name),

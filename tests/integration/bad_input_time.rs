@@ -353,3 +353,95 @@ fn solutions_outside_the_gyro_span_are_reported_and_not_used() {
         run.stderr
     );
 }
+
+/// `gyrostar evaluate` on `recon`: its exit code, stderr, and the report without its
+/// `inputs` (which name the files).
+fn evaluate(recon: &Path) -> (Option<i32>, String, serde_json::Value) {
+    let report = recon.with_extension("eval.json");
+    let output = gyrostar(&[
+        "evaluate",
+        recon.to_str().expect("path"),
+        "--throw-tolerance",
+        "30",
+        "--warm-up",
+        "0",
+        "--json",
+        report.to_str().expect("path"),
+    ]);
+    let mut value = std::fs::read(&report)
+        .ok()
+        .and_then(|bytes| serde_json::from_slice::<serde_json::Value>(&bytes).ok())
+        .unwrap_or(serde_json::Value::Null);
+    if let Some(object) = value.as_object_mut() {
+        object.remove("inputs");
+    }
+    let stderr = String::from_utf8_lossy(&output.stderr).into_owned();
+    (output.status.code(), stderr, value)
+}
+
+#[test]
+fn evaluate_counts_a_repeated_estimate_or_residual_once_and_refuses_a_clock_set_back() {
+    let dir = temp_dir();
+    let flight = dir.path().join("flight.mcap");
+    write_raw(&baseline().log, &flight);
+    assert_eq!(reconstruct(&flight).code, Some(0));
+    let recon = read_raw(&flight.with_extension("recon.mcap"), &|_| true);
+    let write = |name: &str, edit: &dyn Fn(&mut Vec<RawMessage>)| {
+        let mut log = recon.clone();
+        edit(&mut log.messages);
+        let path = dir.path().join(name);
+        write_raw(&log, &path);
+        path
+    };
+    let attitude = |m: &RawMessage| m.topic == topics::RECONSTRUCTION_ATTITUDE;
+    let (code, stderr, clean) = evaluate(&write("clean.mcap", &|_| {}));
+    assert_eq!(code, Some(0), "{stderr}");
+    assert!(
+        clean["star_camera_difference"]["rms_arcsec"].is_number(),
+        "{clean}"
+    );
+    // Every residual twice, a hundred estimates twice, one estimate 0.5 s late in the file.
+    let damaged = write("damaged.mcap", &|m| {
+        let residuals: Vec<usize> = (0..m.len())
+            .filter(|&i| m[i].topic == topics::RECONSTRUCTION_RESIDUALS)
+            .collect();
+        for &i in residuals.iter().rev() {
+            m.insert(i + 1, m[i].clone());
+        }
+        let estimates: Vec<usize> = (0..m.len()).filter(|&i| attitude(&m[i])).collect();
+        for &i in estimates[2000..2100].iter().rev() {
+            m.insert(i + 1, m[i].clone());
+        }
+        let estimates: Vec<usize> = (0..m.len()).filter(|&i| attitude(&m[i])).collect();
+        let moved = m.remove(estimates[30_000]);
+        m.insert(estimates[30_050], moved);
+    });
+    let (code, stderr, report) = evaluate(&damaged);
+    assert_eq!(code, Some(0), "{stderr}");
+    assert_eq!(report, clean, "the metrics must not move");
+    let residuals = recon
+        .messages
+        .iter()
+        .filter(|m| m.topic == topics::RECONSTRUCTION_RESIDUALS)
+        .count();
+    for expected in [
+        "1 message(s) of /reconstruction/attitude out of log-time order".to_string(),
+        "100 duplicate message(s) of /reconstruction/attitude".to_string(),
+        format!("{residuals} duplicate message(s) of /reconstruction/residuals"),
+    ] {
+        assert!(stderr.contains(&expected), "{expected}: {stderr}");
+    }
+    // The estimates' clock set back 5 s at mid-flight.
+    let set_back = write("set-back.mcap", &|m| {
+        let estimates: Vec<usize> = (0..m.len()).filter(|&i| attitude(&m[i])).collect();
+        for &i in &estimates[estimates.len() / 2..] {
+            m[i].log_time -= 5_000_000_000;
+        }
+    });
+    let (code, stderr, _) = evaluate(&set_back);
+    assert_eq!(code, Some(1), "{stderr}");
+    assert!(
+        stderr.contains(topics::RECONSTRUCTION_ATTITUDE) && stderr.contains("time goes back 5.0 s"),
+        "{stderr}"
+    );
+}
