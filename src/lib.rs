@@ -17,7 +17,8 @@
 //! - [`model`]: time, units, attitude, kinematics (eq. 1), gyro geometry, astronomy, the
 //!   sensors' readings as domain values — plain numbers;
 //! - [`io`]: message wire types, schemas, topics, records, the MCAP writer and readers,
-//!   and the one validated conversion of each input message into its domain value;
+//!   the one validated conversion of each input message into its domain value, and the
+//!   audit of a channel's log times in file order;
 //! - [`sim`]: the simulated flight (parent pointing, gyros, star cameras, coarse sensors);
 //! - [`filter`]: the UKF, its forward/backward passes and average, the segment planner;
 //! - [`calib`]: the Levenberg–Marquardt fit of the orientation angles, and its report;

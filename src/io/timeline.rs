@@ -489,7 +489,11 @@ impl IndexedChannel<'_> {
                 Ok(le_u32(&h[11..15]))
             }
             _ => Err(self.damaged(format!(
-                "the message index of chunk {chunk} points at offset {offset}, which holds no message of the channel"
+                "the message index of the chunk at offset {} points at offset {offset} of its records, which holds no message of the channel",
+                self.index
+                    .chunks
+                    .get(chunk as usize)
+                    .map_or(0, |c| c.chunk_start_offset)
             ))),
         }
     }
