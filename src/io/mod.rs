@@ -1,5 +1,6 @@
 //! Everything that touches files or serde: the message wire types and their schemas, the
-//! topic catalogue, metadata records, config files, and the MCAP writer and readers.
+//! topic catalogue, metadata records, config files, the MCAP writer and readers (the
+//! file's structure checked first), and the time audit of a log's channels in file order.
 
 pub mod config_file;
 pub mod convert;
@@ -10,6 +11,7 @@ pub mod metadata;
 pub mod reader;
 pub mod schemas;
 pub mod structure;
+pub mod timeline;
 pub mod topics;
 pub mod writer;
 

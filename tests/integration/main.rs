@@ -2,6 +2,7 @@
 
 mod bad_input_cli;
 mod bad_input_files;
+mod bad_input_time;
 mod calibrate;
 mod catalogue;
 mod cli_info;
