@@ -1015,10 +1015,9 @@ mod tests {
         assert_eq!(all.len(), 5000 - gyro_in_chunk);
         let report = log.for_each_message(|_| Ok(())).expect("stream");
         assert!(
-            report
-                .findings
-                .iter()
-                .any(|f| f.contains(&format!("the chunk at byte {chunk}")) && f.contains("CRC")),
+            report.findings.iter().any(
+                |f| f.contains(&format!("the chunk at byte {chunk}")) && f.contains("left out")
+            ),
             "{:?}",
             report.findings
         );

@@ -242,29 +242,17 @@ impl Source for Recorded<'_> {
     }
 }
 
-/// Streams `topics`' `(log_time, sequence)` in file order from a log without indexes
-/// (as far as it is intact, when it is truncated).
+/// Streams `topics`' `(log_time, sequence)` in file order from a log without indexes,
+/// through the checked stream (as far as it is intact, when the log was opened for its
+/// intact part: the reader's findings say what it left out).
 fn stream(log: &LogFile, topics: &[&str]) -> Result<Vec<Vec<(u64, u32)>>> {
-    let mut options: enumset::EnumSet<mcap::read::Options> =
-        mcap::read::Options::ValidateChunkCrcs.into();
-    if !log.is_complete() {
-        options |= mcap::read::Options::IgnoreEndMagic;
-    }
     let mut out: Vec<Vec<(u64, u32)>> = topics.iter().map(|_| Vec::new()).collect();
-    let messages = mcap::MessageStream::new_with_options(log.bytes(), options)
-        .map_err(|e| Error::mcap(log.path(), "auditing log times", e))?;
-    for message in messages {
-        match message {
-            Ok(m) => {
-                if let Some(i) = topics.iter().position(|t| *t == m.channel.topic) {
-                    out[i].push((m.log_time, m.sequence));
-                }
-            }
-            // The reader says how far a truncated file was read.
-            Err(_) if !log.is_complete() => break,
-            Err(e) => return Err(Error::mcap(log.path(), "auditing log times", e)),
+    log.for_each_message(|m| {
+        if let Some(i) = topics.iter().position(|t| *t == m.topic()) {
+            out[i].push((m.log_time.as_nanos(), m.sequence));
         }
-    }
+        Ok(())
+    })?;
     Ok(out)
 }
 

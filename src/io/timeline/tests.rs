@@ -309,6 +309,14 @@ fn a_damaged_message_index_is_an_error_naming_the_file() {
     // The records list claims far more than the record holds.
     bytes[offset + RECORD_HEAD + 2..offset + RECORD_HEAD + 6]
         .copy_from_slice(&u32::MAX.to_le_bytes());
+    // As a writer that stores no data-section CRC would have it (0: none), so that the
+    // damage reaches the audit rather than the reader's CRC check.
+    let footer = bytes.len() - 8 - 29;
+    let summary_start =
+        u64::from_le_bytes(bytes[footer + 9..footer + 17].try_into().expect("u64")) as usize;
+    let data_end = summary_start - 13;
+    assert_eq!(bytes[data_end], mcap::records::op::DATA_END);
+    bytes[data_end + 9..data_end + 13].copy_from_slice(&[0; 4]);
     let damaged = dir.path().join("damaged.mcap");
     std::fs::write(&damaged, &bytes).expect("write");
     let log = LogFile::open(&damaged).expect("open");
@@ -333,7 +341,7 @@ fn a_log_without_indexes_is_streamed_with_the_same_rules() {
     let bytes = std::fs::read(&path).expect("read");
     let cut = dir.path().join("cut.mcap");
     std::fs::write(&cut, &bytes[..bytes.len() * 3 / 4]).expect("write");
-    let log = LogFile::open(&cut).expect("open");
+    let log = LogFile::open_with(&cut, crate::io::reader::ReadPolicy::IntactPart).expect("open");
     assert!(log.summary().is_none());
     let error = audit(&log, "/gyro/A", &[], 1.0).expect_err("a jump");
     assert!(
