@@ -10,7 +10,7 @@
 //! `reconstruct`, `calibrate` and `evaluate` use) refuses a damaged or cut-short file
 //! with an error that names the byte and the cause; [`IntactPart`](ReadPolicy::IntactPart)
 //! (what `info` uses, and the others when asked) reads as far as the file is intact,
-//! skips a chunk that fails its checks, and says so in [`LogFile::findings`] and the
+//! skips a chunk that fails its checks, and says so in [`LogFile::take_findings`] and the
 //! stream report.
 
 use std::collections::{BTreeSet, HashMap};

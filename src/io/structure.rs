@@ -9,7 +9,7 @@
 //! its record. What the summary holds (schemas, channels, chunk, metadata and attachment
 //! indexes, statistics) is parsed from bounded record bodies with [`mcap::parse_record`].
 //!
-//! Chunk contents are checked where a chunk is decompressed ([`ChunkRecords`]): its size,
+//! Chunk contents are checked where a chunk is decompressed ([`chunk_records`], [`for_each_inner`]): its size,
 //! its CRC (when the writer stored one), and the framing of every record inside it.
 //!
 //! The result says how the file ends ([`End`]): complete, cut short (no end magic: the
