@@ -235,6 +235,10 @@ pub fn gyro_sample(
     m: &GyroRatesMsg,
 ) -> Result<GyroSample> {
     for (i, &rate) in m.rate_rad_s.iter().enumerate() {
+        // The common case allocates nothing: the field's name only for an error.
+        if rate.is_finite() && rate.abs() <= MAX_GYRO_RATE_RAD_S {
+            continue;
+        }
         let field = format!("rate_rad_s[{i}]");
         if !rate.is_finite() {
             return Err(invalid(

@@ -93,6 +93,39 @@ struct Declared {
     unknown: HashMap<u16, (u64, u64)>,
 }
 
+/// Which topic, if any, each channel id of a read is for: a table by id (looked up for
+/// every message, so not hashed).
+struct Wanted {
+    /// 0: no channel has the id; 1: a channel not asked for; k + 2: topic k.
+    by_id: Vec<u16>,
+    /// Whether a channel of any of the topics exists.
+    any: bool,
+}
+
+impl Wanted {
+    fn new(summary: &mcap::Summary, topics: &[&str]) -> Wanted {
+        let mut by_id = vec![0u16; usize::from(u16::MAX) + 1];
+        let mut any = false;
+        for c in summary.channels.values() {
+            let topic = topics.iter().position(|t| *t == c.topic);
+            any |= topic.is_some();
+            // Topic lists are short (a box and its cameras): the index fits.
+            by_id[usize::from(c.id)] = topic.map_or(1, |k| (k + 2) as u16);
+        }
+        Wanted { by_id, any }
+    }
+
+    /// `None`: no channel has `id`; `Some(None)`: one not asked for; `Some(Some(k))`:
+    /// topic k.
+    fn get(&self, id: u16) -> Option<Option<usize>> {
+        match self.by_id[usize::from(id)] {
+            0 => None,
+            1 => Some(None),
+            k => Some(Some(usize::from(k) - 2)),
+        }
+    }
+}
+
 /// One chunk's messages per topic, `None` when it was left out.
 type ChunkLists<T> = Option<Vec<Vec<Stamped<T>>>>;
 
@@ -604,11 +637,7 @@ impl LogFile {
         let Some(summary) = self.indexed() else {
             return Ok(None);
         };
-        // channel id -> topic index (None: a channel not asked for)
-        let mut wanted: HashMap<u16, Option<usize>> = HashMap::new();
-        for c in summary.channels.values() {
-            wanted.insert(c.id, topics.iter().position(|t| *t == c.topic));
-        }
+        let wanted = Wanted::new(summary, topics);
         let (start, end) = (range.0.as_nanos(), range.1.as_nanos());
         let mut chunks: Vec<&Chunk> = Vec::new();
         for index in &summary.chunk_indexes {
@@ -618,13 +647,13 @@ impl LogFile {
                 || index
                     .message_index_offsets
                     .keys()
-                    .any(|id| wanted.get(id).is_some_and(Option::is_some));
+                    .any(|&id| matches!(wanted.get(id), Some(Some(_))));
             if overlaps && holds {
                 let i = self.chunk_at[&index.chunk_start_offset];
                 chunks.push(&self.layout.chunks[i]);
             }
         }
-        if !wanted.values().any(Option::is_some) {
+        if !wanted.any {
             return Ok(Some(topics.iter().map(|_| Vec::new()).collect()));
         }
         let per_chunk: Vec<Result<ChunkLists<T>>> = chunks
@@ -653,7 +682,7 @@ impl LogFile {
         &self,
         chunk: &Chunk,
         topic_count: usize,
-        wanted: &HashMap<u16, Option<usize>>,
+        wanted: &Wanted,
         (start, end): (u64, u64),
         decode: &F,
     ) -> Result<ChunkLists<T>>
@@ -680,7 +709,7 @@ impl LogFile {
                         record.body.len()
                     )
                 })?;
-                let Some(&topic) = wanted.get(&m.channel_id) else {
+                let Some(topic) = wanted.get(m.channel_id) else {
                     return Err(format!(
                         "byte {} of its records: a message at log time {} is on channel id {}, which no channel record declares",
                         record.offset,

@@ -94,10 +94,10 @@ pub fn record_at(bytes: &[u8], pos: usize, limit: usize) -> Result<Option<RawRec
 
 /// Parses a bounded record body with the `mcap` crate; a panic inside it (which should
 /// not happen on a bounded body, but the crate is not ours) becomes an error.
-pub fn parse(record: &RawRecord<'_>) -> Result<Record<'static>, String> {
-    let parsed = std::panic::catch_unwind(|| {
-        mcap::parse_record(record.opcode, record.body).map(|r| r.into_owned())
-    });
+pub fn parse<'a>(record: &RawRecord<'a>) -> Result<Record<'a>, String> {
+    // Borrowed from the file: a chunk's data is not copied to read its header.
+    let body = record.body;
+    let parsed = std::panic::catch_unwind(|| mcap::parse_record(record.opcode, body));
     match parsed {
         Ok(Ok(r)) => Ok(r),
         Ok(Err(e)) => Err(format!(
