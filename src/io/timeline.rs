@@ -50,6 +50,7 @@ use std::path::Path;
 
 use crate::error::{Error, Result};
 use crate::io::LogFile;
+use crate::io::structure;
 use crate::model::time::Timestamp;
 
 const MESSAGE_INDEX_OPCODE: u8 = mcap::records::op::MESSAGE_INDEX;
@@ -315,19 +316,21 @@ impl IndexedChannel<'_> {
     fn entries(&self, offset: u64, id: u16) -> Result<&[u8]> {
         let bytes = self.index.log.bytes();
         let bad = |what: &str| self.damaged(format!("the message index at offset {offset} {what}"));
-        let start = usize::try_from(offset).map_err(|_| bad("is past the end of the file"))?;
-        let head = bytes
-            .get(start..start.saturating_add(RECORD_HEAD))
-            .ok_or_else(|| bad("is past the end of the file"))?;
-        if head[0] != MESSAGE_INDEX_OPCODE {
-            return Err(bad(&format!("is a record of opcode {:#04x}", head[0])));
-        }
-        let length = le_u64(&head[1..9]);
-        let body = usize::try_from(length)
+        let start = usize::try_from(offset)
             .ok()
-            .and_then(|l| (start + RECORD_HEAD).checked_add(l))
-            .and_then(|end| bytes.get(start + RECORD_HEAD..end))
+            .filter(|&s| s < bytes.len())
+            .ok_or_else(|| bad("is past the end of the file"))?;
+        let record = structure::record_at(bytes, start, bytes.len())
+            .ok()
+            .flatten()
             .ok_or_else(|| bad("runs past the end of the file"))?;
+        if record.opcode != MESSAGE_INDEX_OPCODE {
+            return Err(bad(&format!(
+                "is a record of opcode {:#04x}",
+                record.opcode
+            )));
+        }
+        let body = record.body;
         if body.len() < 6 || u16::from_le_bytes([body[0], body[1]]) != id {
             return Err(bad(&format!("is not channel {id}'s")));
         }
@@ -422,46 +425,30 @@ impl Source for IndexedChannel<'_> {
 }
 
 impl IndexedChannel<'_> {
-    /// The uncompressed records of the `chunk`-th chunk; `None` for a compression other
+    /// The uncompressed records of the `chunk`-th chunk, checked as every read checks a
+    /// chunk ([`structure::chunk_records`]: size, CRC); `None` for a compression other
     /// than zstd or none.
     fn chunk_records(&self, chunk: usize) -> Result<Option<std::borrow::Cow<'_, [u8]>>> {
         let Some(index) = self.index.chunks.get(chunk) else {
             return Ok(None);
         };
         let offset = index.chunk_start_offset;
-        let bad = |reason: String| self.damaged(format!("the chunk at offset {offset}: {reason}"));
-        let from = index
-            .compressed_data_offset()
-            .map_err(|e| Error::mcap(self.path(), format!("chunk at offset {offset}"), e))?;
-        let from = usize::try_from(from).unwrap_or(usize::MAX);
-        let to = from.saturating_add(usize::try_from(index.compressed_size).unwrap_or(usize::MAX));
-        let compressed = self
-            .index
-            .log
-            .bytes()
-            .get(from..to)
-            .ok_or_else(|| bad("its index points past the end of the file".into()))?;
-        match index.compression.as_str() {
-            "" => Ok(Some(std::borrow::Cow::Borrowed(compressed))),
-            "zstd" => {
-                let size = usize::try_from(index.uncompressed_size)
-                    .ok()
-                    .filter(|&n| n <= 1 << 32)
-                    .ok_or_else(|| {
-                        bad(format!("{} bytes uncompressed", index.uncompressed_size))
-                    })?;
-                let data = zstd::bulk::decompress(compressed, size)
-                    .map_err(|e| bad(format!("zstd: {e}")))?;
-                if data.len() != size {
-                    return Err(bad(format!(
-                        "{} bytes decompressed where the chunk says {size}",
-                        data.len()
-                    )));
-                }
-                Ok(Some(std::borrow::Cow::Owned(data)))
-            }
-            _ => Ok(None),
+        let log = self.index.log;
+        let layout = log.layout();
+        let Ok(found) = layout.chunks.binary_search_by_key(&offset, |c| c.offset) else {
+            return Err(self.damaged(format!("no chunk starts at offset {offset}")));
+        };
+        let chunk = &layout.chunks[found];
+        if !matches!(chunk.compression.as_str(), "" | "zstd") {
+            return Ok(None);
         }
+        let mut buffer = Vec::new();
+        let records =
+            structure::chunk_records(log.bytes(), chunk, &mut buffer, layout.data_crc_failed)
+                .map_err(|reason| {
+                    self.damaged(format!("the chunk at offset {offset}: {reason}"))
+                })?;
+        Ok(Some(std::borrow::Cow::Owned(records.to_vec())))
     }
 
     /// The sequence number of the message record at `offset` of a chunk's records.
