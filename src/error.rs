@@ -127,6 +127,11 @@ pub enum Error {
     #[error("output directory {} does not exist (for {})", dir.display(), output.display())]
     OutputDirectoryMissing { dir: PathBuf, output: PathBuf },
 
+    /// A foreign recording (`import`) or its spec holds something the import cannot use:
+    /// `origin` names the file (and topic, field, column, row).
+    #[error("{origin}: {reason}")]
+    Import { origin: String, reason: String },
+
     /// A numeric method failed in a way the caller must hear about.
     #[error("{stage} at {time}: {reason}")]
     Numeric {

@@ -32,6 +32,7 @@ pub mod cli;
 pub mod error;
 pub mod eval;
 pub mod filter;
+pub mod import;
 pub mod io;
 pub mod model;
 pub mod pipeline;
