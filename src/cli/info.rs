@@ -111,6 +111,18 @@ pub fn render(info: &LogInfo) -> String {
             c.topic, c.messages, c.duration_s, c.schema, c.message_encoding, c.schema_encoding,
         );
     }
+    match &info.reconstruct_needs {
+        Some(needs) if needs.is_empty() => {
+            let _ = writeln!(s, "reconstruct: the log holds what it needs");
+        }
+        Some(needs) => {
+            let _ = writeln!(s, "reconstruct needs:");
+            for need in needs {
+                let _ = writeln!(s, "  - {need}");
+            }
+        }
+        None => {}
+    }
     let _ = writeln!(s, "metadata:");
     for m in &info.metadata {
         let _ = writeln!(s, "  {}:", m.name);

@@ -15,6 +15,7 @@ pub mod calibrate;
 pub mod demo;
 pub mod evaluate;
 pub mod example;
+pub mod import;
 pub mod info;
 pub mod interrupt;
 pub mod realtime;
@@ -47,6 +48,8 @@ pub enum Command {
     Realtime(realtime::Args),
     /// The main job: simulate a 2 h full-noise flight, calibrate, reconstruct and evaluate it.
     Demo(demo::Args),
+    /// Bring a team's own recording in: CSV, a GetData dirfile or a ROS 2 bag, by a spec.
+    Import(import::Args),
     /// Write a short synthetic log with the catalogue's input channels (a format example).
     Example(example::Args),
 }
@@ -114,6 +117,7 @@ pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Info(args) => info::run(&args),
         Command::Example(args) => example::run(&args),
+        Command::Import(args) => import::run(&args),
         Command::Simulate(args) => simulate::run(&args),
         Command::Reconstruct(args) => reconstruct::run(&args),
         Command::Calibrate(args) => calibrate::run(&args),

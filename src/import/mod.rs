@@ -10,6 +10,20 @@
 //! Sources: `csv` (always), `dirfile` (GetData's C library, cargo feature `dirfile`),
 //! `ros2` (CDR-encoded `sensor_msgs/msg/Imu` and quaternion topics in an MCAP bag).
 
+pub mod build;
+pub mod clock;
+pub mod csv;
+pub mod spec;
 pub mod table;
 
 pub use table::{Source, Table, TimeUnit};
+
+/// TEMPORARY until the dirfile source lands.
+pub fn open_dirfile(path: &std::path::Path) -> crate::Result<Box<dyn Source>> {
+    Err(crate::Error::Import { origin: path.display().to_string(), reason: "dirfile: not merged yet".into() })
+}
+
+/// TEMPORARY until the ROS 2 source lands.
+pub fn open_ros2(path: &std::path::Path) -> crate::Result<Box<dyn Source>> {
+    Err(crate::Error::Import { origin: path.display().to_string(), reason: "ros2: not merged yet".into() })
+}

@@ -53,6 +53,9 @@ pub struct LogInfo {
     pub channels: Vec<ChannelInfo>,
     pub metadata: Vec<MetadataInfo>,
     pub attachments: Vec<AttachmentInfo>,
+    /// For a flight log (one with a gyro or star-camera channel): what `reconstruct`
+    /// needs and the log does not hold (empty: nothing); `None` for other logs.
+    pub reconstruct_needs: Option<Vec<String>>,
 }
 
 /// A metadata record.
@@ -190,11 +193,12 @@ pub fn inspect(log: &LogFile) -> Result<LogInfo> {
             uncompressed_bytes += index.uncompressed_size;
         }
     }
-    let metadata = log
+    let metadata: Vec<MetadataInfo> = log
         .metadata_records()?
         .into_iter()
         .map(|(name, record)| MetadataInfo { name, record })
         .collect();
+    let reconstruct_needs = reconstruct_needs(&channels, &metadata);
     let attachments = log
         .attachments()?
         .into_iter()
@@ -228,8 +232,63 @@ pub fn inspect(log: &LogFile) -> Result<LogInfo> {
         compression,
         compressed_bytes,
         uncompressed_bytes,
+        reconstruct_needs,
         channels,
         metadata,
         attachments,
     })
+}
+
+/// What `reconstruct` needs that a flight log lacks: gyro rates, star-camera solutions,
+/// and the `instrument` keys it has no default for (docs/channels.md). `None` when the
+/// log holds no input channel at all (a reconstruction, an evaluation, a foreign file).
+pub fn reconstruct_needs(channels: &[ChannelInfo], metadata: &[MetadataInfo]) -> Option<Vec<String>> {
+    let count = |topic: &str| {
+        channels
+            .iter()
+            .filter(|c| c.topic == topic)
+            .map(|c| c.messages)
+            .sum::<u64>()
+    };
+    let boxes: Vec<&str> = ["A", "B"]
+        .into_iter()
+        .filter(|b| count(&format!("/gyro/{b}")) > 0)
+        .collect();
+    let solutions: u64 = channels
+        .iter()
+        .filter(|c| c.topic.starts_with("/star_camera/") && c.topic.ends_with("/solution"))
+        .map(|c| c.messages)
+        .sum();
+    let declared_gyro = channels.iter().any(|c| c.topic.starts_with("/gyro/"));
+    if boxes.is_empty() && solutions == 0 && !declared_gyro {
+        return None;
+    }
+    let mut needs = Vec::new();
+    if boxes.is_empty() {
+        needs.push("gyro rates: no messages on /gyro/A or /gyro/B".to_string());
+    } else if boxes.iter().all(|b| count(&format!("/gyro/{b}")) < 2) {
+        needs.push("gyro rates: at least 2 samples".to_string());
+    }
+    if solutions == 0 {
+        needs.push(
+            "star-camera solutions (/star_camera/N/solution): none, and each filter pass starts \
+             at one; a gyro-only log serves `info` and `allan` (import fixes with the spec's \
+             `fixes`)"
+                .to_string(),
+        );
+    }
+    let instrument = metadata.iter().find(|m| m.name == "instrument");
+    for b in boxes.iter().copied().take(1) {
+        let has = |q: &str| instrument.is_some_and(|m| m.record.contains_key(&format!("gyro_box.{b}.{q}")));
+        if !has("readout_lag_s") {
+            needs.push(format!("instrument `gyro_box.{b}.readout_lag_s` (or --config)"));
+        }
+        if !has("white_noise_rad_s_per_sqrt_hz") && !has("white_noise_rad_s") {
+            needs.push(format!(
+                "instrument `gyro_box.{b}.white_noise_rad_s_per_sqrt_hz` (or --config; `allan` \
+                 measures it)"
+            ));
+        }
+    }
+    Some(needs)
 }
