@@ -13,7 +13,8 @@ use crate::pipeline::import::{ImportFormat, ImportOptions, ImportSummary, import
 pub struct Args {
     /// The recording's format: csv, dirfile or ros2.
     pub format: ImportFormat,
-    /// The recording: a CSV file, a dirfile directory, a ROS 2 bag (.mcap, or its directory).
+    /// The recording: a CSV file (or a directory of them, each stream naming its `file`), a
+    /// dirfile directory, a ROS 2 bag (.mcap, or its directory).
     pub source: PathBuf,
     /// The spec: what the recording leaves implicit (time base, units, mount, fixes).
     #[arg(long)]

@@ -694,7 +694,8 @@ fn instrument_record(spec: &ImportSpec, gyro_box: GyroBoxId, origin: &str) -> Re
     }
     let r = camera_from_imu(&spec.gyro.to_camera, origin)?;
     let (r1, r2, r3) = r.euler_angles();
-    record.insert(rotation_key, format_array(&[r1, r2, r3]));
+    // `+ 0.0` writes an angle of −0 as 0.
+    record.insert(rotation_key, format_array(&[r1 + 0.0, r2 + 0.0, r3 + 0.0]));
     record
         .entry(gyro_box_key(gyro_box, "misalignment_rad"))
         .or_insert_with(|| format_array(&[0.0, 0.0, 0.0]));

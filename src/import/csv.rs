@@ -44,13 +44,22 @@ impl Source for CsvSource {
     }
 
     fn table(&mut self, locator: Option<&str>, columns: &[String]) -> Result<Box<dyn Table>> {
+        // A directory source holds the streams' files; a file source is the stream
+        // without a `file` of its own, beside those that have one.
+        let dir = if self.path.is_dir() {
+            Some(self.path.as_path())
+        } else {
+            self.path.parent()
+        };
         let path = match locator {
+            None if self.path.is_dir() => {
+                return Err(Error::Import {
+                    origin: self.path.display().to_string(),
+                    reason: "a directory source: give each stream its `file`".into(),
+                });
+            }
             None => self.path.clone(),
-            Some(file) => self
-                .path
-                .parent()
-                .map(|dir| dir.join(file))
-                .unwrap_or_else(|| PathBuf::from(file)),
+            Some(file) => dir.map_or_else(|| PathBuf::from(file), |d| d.join(file)),
         };
         Ok(Box::new(CsvTable::read(&path, &self.layout, columns)?))
     }

@@ -10,6 +10,7 @@ mod common;
 mod evaluate;
 mod fuzz;
 mod golden;
+mod import_foreign;
 mod import_real;
 mod io_logs;
 mod realtime;
