@@ -36,8 +36,9 @@ pub struct Window {
 /// What the fit does not vary: the noise model the filter runs with.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct NoiseModel {
-    /// Per-sample white-noise σ of each gyro.
-    pub white_noise_rad_s: Vector3<f64>,
+    /// White-noise density of each gyro, rad/s/√Hz (the filter's
+    /// [`crate::filter::GyroModel::white_noise_rad_s_per_sqrt_hz`]).
+    pub white_noise_rad_s_per_sqrt_hz: Vector3<f64>,
     /// The bias model (3 or 6 states).
     pub bias_model: BiasModel,
 }
@@ -121,7 +122,7 @@ impl<'a> Problem<'a> {
         let model = GyroModel {
             camera_from_gyro_scaled,
             readout_lag_s: params.readout_lag_s,
-            white_noise_rad_s: self.noise.white_noise_rad_s,
+            white_noise_rad_s_per_sqrt_hz: self.noise.white_noise_rad_s_per_sqrt_hz,
             bias_model: self.noise.bias_model,
         };
         validate_model(&model)?;

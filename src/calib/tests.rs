@@ -152,7 +152,7 @@ fn fly_with(
         },
         rates,
         noise: NoiseModel {
-            white_noise_rad_s: Vector3::repeat(white_rad_s),
+            white_noise_rad_s_per_sqrt_hz: Vector3::repeat(white_rad_s / SENSOR_RATE_HZ.sqrt()),
             bias_model: BiasModel::RandomWalk {
                 sigma_rad_s_per_sqrt_s: arcsec_to_rad(0.05),
             },

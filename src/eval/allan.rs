@@ -1,7 +1,9 @@
 //! The overlapping Allan deviation of a gyro channel (paper §4, fig. 3): for a chunk
 //! length τ = m·τ0, the RMS of the difference of the means of consecutive chunks, over
 //! √2. Its −1/2 slope on short timescales is the white noise, whose level read back at
-//! τ = one sample is the per-sample σ of eq. 2 (the 40″/s specification); its lowest
+//! τ = one sample (τ0, the log's median interval) is the per-sample σ of eq. 2 at the
+//! log's rate (the 40″/s specification at 100.16 Hz), and at τ = 1 s the density
+//! d = σ·√τ0 (the angle random walk, ≈ 4.0″/√s for that specification); its lowest
 //! point shows the timescale on which the bias varies (≈ 200 s in the paper).
 //!
 //! Gap-tolerant: the samples are laid on their own regular grid (τ0 the median spacing,

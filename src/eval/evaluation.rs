@@ -27,9 +27,10 @@ pub const PAPER_BIAS_ARCSEC_S: f64 = 20.0;
 /// What the instrument record says, for the theory.
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub struct TheoryInputs {
-    /// The gyro white level as a per-sample σ (`gyro_box.X.white_noise_rad_s`), rad/s.
-    pub gyro_white_noise_rad_s: f64,
-    /// The gyro sample period, s.
+    /// The gyro white-noise density `d` (`gyro_box.X.white_noise_rad_s_per_sqrt_hz`, or the
+    /// old per-sample key at 100.16 Hz as `σ/√100.16`), rad/s/√Hz: the angle random walk.
+    pub gyro_white_noise_rad_s_per_sqrt_hz: f64,
+    /// The gyro sample period, s: the log's own (median) interval.
     pub sample_period_s: f64,
     /// The star camera's σ on the sky, rad.
     pub sigma_sc_rad: f64,
@@ -85,7 +86,7 @@ impl Default for EvalOptions {
 /// The theory for the selected throws.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Theory {
-    /// σθ0 = white level × sample period, rad.
+    /// σθ0 = d·√Δt, the angle error one sample adds (Δt the log's median interval), rad.
     pub sigma_theta0_rad: f64,
     pub sigma_sc_rad: f64,
     pub inputs: TheoryInputs,
@@ -195,7 +196,8 @@ fn theory_for(
     star_camera: Option<&StarCameraDifference>,
 ) -> Option<Theory> {
     let dt_s = inputs.sample_period_s;
-    let sigma_theta0_rad = inputs.gyro_white_noise_rad_s * dt_s;
+    // The angle error one step of Δt adds has variance d²·Δt, whatever the rate.
+    let sigma_theta0_rad = inputs.gyro_white_noise_rad_s_per_sqrt_hz * dt_s.sqrt();
     let sc = inputs.sigma_sc_rad;
     let white_noise_rms_rad =
         theory::appendix_a_over_throws_rad(samples_per_throw, sigma_theta0_rad, sc)?;
@@ -294,7 +296,7 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
             inputs.sample_times,
             attitudes,
             &throws,
-            t.gyro_white_noise_rad_s.powi(2) * t.sample_period_s,
+            t.gyro_white_noise_rad_s_per_sqrt_hz.powi(2),
         ),
         _ => None,
     };
@@ -306,7 +308,7 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
             inputs.sample_times,
             attitudes,
             &throws,
-            t.gyro_white_noise_rad_s.powi(2) * t.sample_period_s,
+            t.gyro_white_noise_rad_s_per_sqrt_hz.powi(2),
             t.gyro_bias_random_walk_rad_s_per_sqrt_s.map(|q| q.powi(2)),
         ),
         _ => None,

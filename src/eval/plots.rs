@@ -358,12 +358,11 @@ pub fn star_camera_curves(
     svg.finish()
 }
 
-/// Fig. 3: Allan deviations (″/s) against τ, with the specification's white noise
-/// `spec·√(τ0/τ)` in black.
+/// Fig. 3: Allan deviations (″/s) against τ, with the specification's white noise of
+/// density `spec` (″/√s) as `spec/√τ` in black (at any sample rate).
 pub fn allan(
     curves: &[(String, Vec<AllanPoint>)],
-    tau0_s: f64,
-    spec_arcsec_s: f64,
+    spec_density_arcsec_per_sqrt_s: f64,
     title: &str,
 ) -> String {
     const COLORS: [&str; 6] = [RED, BLUE, GREEN, ORANGE, "#9467bd", "#8c564b"];
@@ -375,7 +374,7 @@ pub fn allan(
         curves
             .iter()
             .flat_map(|(_, c)| c.iter().map(|p| p.adev))
-            .chain([spec_arcsec_s]),
+            .chain([spec_density_arcsec_per_sqrt_s / t_lo.sqrt()]),
     );
     let frame = Rect {
         x: 90.0,
@@ -391,11 +390,11 @@ pub fn allan(
     let spec_t = [t_lo, t_hi];
     let spec: Vec<f64> = spec_t
         .iter()
-        .map(|t| spec_arcsec_s * (tau0_s / t).sqrt())
+        .map(|t| spec_density_arcsec_per_sqrt_s / t.sqrt())
         .collect();
     p.line(&spec_t, &spec, Style::line(BLACK, 1.5));
     let mut legend: Vec<(String, Style)> = vec![(
-        format!("{spec_arcsec_s}″/s white noise"),
+        format!("{spec_density_arcsec_per_sqrt_s:.2}″/√s white noise"),
         Style::line(BLACK, 1.5),
     )];
     for (i, (label, c)) in curves.iter().enumerate() {

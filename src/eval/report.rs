@@ -360,8 +360,13 @@ pub struct TheoryReport {
     pub white_noise_nominal_arcsec: f64,
     pub leading_term_nominal_arcsec: f64,
     pub mean_samples_per_throw: f64,
+    /// σθ0 = d·√Δt.
     pub sigma_theta0_arcsec: f64,
-    pub gyro_white_noise_arcsec_s: f64,
+    /// The gyro white-noise density d, ″/√s (= ″/s/√Hz, the angle random walk).
+    pub gyro_white_noise_arcsec_per_sqrt_s: f64,
+    /// The same as a per-sample σ at the log's rate, d/√Δt, ″/s.
+    pub gyro_white_noise_per_sample_arcsec_s: f64,
+    /// The log's median sample interval Δt, s.
     pub sample_period_s: f64,
     pub sigma_sc_arcsec: f64,
     /// Eq. 18: the paper's uncorrected 20″/s over a nominal throw, forward only and
@@ -477,7 +482,12 @@ impl Report {
                 leading_term_nominal_arcsec: arcsec(t.leading_term_nominal_rad),
                 mean_samples_per_throw: t.mean_samples_per_throw,
                 sigma_theta0_arcsec: arcsec(t.sigma_theta0_rad),
-                gyro_white_noise_arcsec_s: arcsec(t.inputs.gyro_white_noise_rad_s),
+                gyro_white_noise_arcsec_per_sqrt_s: arcsec(
+                    t.inputs.gyro_white_noise_rad_s_per_sqrt_hz,
+                ),
+                gyro_white_noise_per_sample_arcsec_s: arcsec(
+                    t.inputs.gyro_white_noise_rad_s_per_sqrt_hz / t.inputs.sample_period_s.sqrt(),
+                ),
                 sample_period_s: t.inputs.sample_period_s,
                 sigma_sc_arcsec: arcsec(t.sigma_sc_rad),
                 uncorrected_bias_arcsec_s: PAPER_BIAS_ARCSEC_S,
@@ -611,11 +621,13 @@ impl Report {
             rows.push([
                 "white-noise theory (appendix A)".into(),
                 format!(
-                    "{:.2}″ for these throws ({:.2}″ at {} s; σθ0 {:.3}″, σsc {:.2}″)",
+                    "{:.2}″ for these throws ({:.2}″ at {} s; d {:.3}″/√s, σθ0 {:.3}″ at {:.2} Hz, σsc {:.2}″)",
                     th.white_noise_rms_arcsec,
                     th.white_noise_nominal_arcsec,
                     t.nominal_s,
+                    th.gyro_white_noise_arcsec_per_sqrt_s,
                     th.sigma_theta0_arcsec,
+                    1.0 / th.sample_period_s,
                     th.sigma_sc_arcsec
                 ),
                 "≈ 11″ (10.4″ exactly)".into(),

@@ -62,7 +62,7 @@
 //!    same with it free is `mismatched_free`.
 //! 2. *The filter.* The residuals are the prediction errors of `reconstruct`'s filter,
 //!    whose gains come from its own white + random-walk model (the instrument record's
-//!    `white_noise_rad_s` and `bias_random_walk_rad_s_per_sqrt_s`), not from the fitted
+//!    `white_noise_rad_s_per_sqrt_hz` and `bias_random_walk_rad_s_per_sqrt_s`), not from the fitted
 //!    one; and its error is that of those gains, not of the optimal filter for the
 //!    fitted model (which would understate it: the real filter is not optimal for 1/f
 //!    noise). So the model filter here MIRRORS the real filter: its gains and its
@@ -622,7 +622,8 @@ fn fit_drift(solutions: &[Solution], intervals: &[Interval], a: f64) -> ([f64; 6
 }
 
 /// [`six_state_difference`] with the white level pinned at the instrument's (`a`
-/// rad²/s: the gyro white noise of the instrument record, `σ²·Δt` for a per-sample σ);
+/// rad²/s: the gyro white noise of the instrument record, its density squared `d²`, i.e.
+/// `σ²·Δt` for a per-sample σ at the interval Δt);
 /// the residuals then fit only the rate random walks. On the LD motion the residuals,
 /// which sit near the turnarounds, hardly tell a white term from a drifting one (on the
 /// full-noise flights the free fit is preferred by a log-likelihood of only 1.7–3.5, yet

@@ -27,8 +27,10 @@ pub struct GyroModel {
     /// The readout lag: the reading logged at `t_k` describes the interval starting at
     /// `t_k − lag`.
     pub readout_lag_s: f64,
-    /// Per-sample σ of each gyro's white noise, as read out (gyro units).
-    pub white_noise_rad_s: Vector3<f64>,
+    /// Each gyro's white-noise density `d` as read out (gyro units), rad/s/√Hz: the angle
+    /// random walk, rad/√s. A reading held over a step of `Δt` s carries an angle error of
+    /// variance `d²·Δt`, so a per-sample σ at `f_s` is `d·√f_s` (`docs/channels.md`).
+    pub white_noise_rad_s_per_sqrt_hz: Vector3<f64>,
     /// The bias model.
     pub bias_model: BiasModel,
 }
@@ -121,11 +123,14 @@ pub fn validate_model(model: &GyroModel) -> Result<(), FilterError> {
         return Err(invalid("readout_lag_s", "must be finite"));
     }
     if !model
-        .white_noise_rad_s
+        .white_noise_rad_s_per_sqrt_hz
         .iter()
         .all(|s| s.is_finite() && *s >= 0.0)
     {
-        return Err(invalid("white_noise_rad_s", "must be finite and ≥ 0"));
+        return Err(invalid(
+            "white_noise_rad_s_per_sqrt_hz",
+            "must be finite and ≥ 0",
+        ));
     }
     if let BiasModel::RandomWalk {
         sigma_rad_s_per_sqrt_s,

@@ -32,6 +32,7 @@ pub struct Scenario {
     pub roll_rate_deg_s: f64,
     pub gyro_box: GyroBox,
     pub bias_rad_s: Vector3<f64>,
+    /// The gyros' white noise as a per-sample σ at the scenario's 100.16 Hz, rad/s.
     pub gyro_noise_rad_s: f64,
     pub fix_sigma_arcsec: f64,
     pub fix_roll_sigma_arcsec: f64,
@@ -180,7 +181,10 @@ pub fn simulate_with(scenario: &Scenario, rate: fn(f64, f64) -> Vector3<f64>) ->
     let model = GyroModel {
         camera_from_gyro_scaled: inverse.camera_from_gyro_scaled,
         readout_lag_s: scenario.lag_samples as f64 / SENSOR_RATE_HZ,
-        white_noise_rad_s: Vector3::repeat(scenario.gyro_noise_rad_s.max(arcsec_to_rad(1.0))),
+        // The per-sample σ at the scenario's 100.16 Hz as a density, d = σ/√f_s.
+        white_noise_rad_s_per_sqrt_hz: Vector3::repeat(
+            scenario.gyro_noise_rad_s.max(arcsec_to_rad(1.0)) / SENSOR_RATE_HZ.sqrt(),
+        ),
         bias_model: scenario.bias_model,
     };
     Simulated {

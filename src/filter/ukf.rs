@@ -15,12 +15,15 @@
 //! ```
 //!
 //! **Process noise** is added in the state's coordinates, not by augmenting the points:
-//! the gyro white noise σᵢ of a held reading turns the camera frame by
-//! `δφ = camera_from_gyro_scaled·n·dt`, mapped to the angles by eq. 1's matrix `T(dec, roll)`
-//! at the start of the step: `Q_angles = T·(M·diag(σ²)·Mᵀ)·Tᵀ·dt_full·dt` (a step split at a
-//! solution gives its parts `dt_full·dt_part`, which sum to the held reading's `dt_full²`);
-//! a step longer than the gap limit adds `(σ_gap·dt)²` per camera axis; the bias block
-//! gets `σ_rw²·dt`.
+//! the gyro white noise of density `dᵢ` (rad/s/√Hz, the angle random walk) turns the camera
+//! frame over a step of `dt` by `δφ = camera_from_gyro_scaled·δθ`, `δθ` of variance
+//! `diag(d²)·dt` in the gyro axes (the reading is the rate averaged over its own step, so
+//! the step's length, whatever the log's rate or its jitter, sets the noise), mapped to the
+//! angles by eq. 1's matrix `T(dec, roll)` at the start of the step:
+//! `Q_angles = T·(M·diag(d²)·Mᵀ)·Tᵀ·dt` (a step split at a solution gives its parts
+//! `dt_part`, which sum to the held reading's). A step longer than the gap limit adds
+//! `σ_gap²·dt_full·dt` per camera axis (a reading held over a gap: the rate error is held,
+//! so its angle error grows with the whole step); the bias block gets `σ_rw²·dt`.
 //!
 //! **Update** with a solution's (dec, roll, ra) and its own σ's: the measurement is the
 //! state's own angles, a linear function, for which the unscented transform is exactly
@@ -48,11 +51,13 @@ pub const RA: usize = 2;
 pub struct StepModel {
     /// `R·O·diag(1/k)`.
     pub camera_from_gyro_scaled: Matrix3<f64>,
-    /// `M·diag(σ²)·Mᵀ`: camera-frame covariance of one sample's rate noise.
-    pub rate_noise_cov: Matrix3<f64>,
-    /// The same plus `σ_gap²·I`, for steps longer than the gap limit.
-    pub rate_noise_cov_gap: Matrix3<f64>,
-    /// Steps longer than this use `rate_noise_cov_gap`.
+    /// `M·diag(d²)·Mᵀ`: camera-frame white-noise density of the rates, rad²/s (the angle
+    /// variance a step of `dt` adds is this times `dt`).
+    pub rate_noise_density: Matrix3<f64>,
+    /// `σ_gap²`, (rad/s)², for steps longer than the gap limit: `σ_gap²·dt_full·dt` per
+    /// camera axis.
+    pub gap_rate_var: f64,
+    /// Steps longer than this add the gap term.
     pub gap_limit_s: f64,
     /// `σ_rw²`, bias variance growth per second.
     pub bias_var_per_s: f64,
@@ -64,11 +69,10 @@ impl StepModel {
     /// The step model of a gyro model and config, for `n` states.
     pub fn new(model: &GyroModel, config: &FilterConfig, n: usize) -> Self {
         let m = model.camera_from_gyro_scaled;
-        let variances = model
-            .white_noise_rad_s
-            .component_mul(&model.white_noise_rad_s);
-        let rate_noise_cov = m * Matrix3::from_diagonal(&variances) * m.transpose();
-        let gap_var = config.gap_rate_sigma_rad_s * config.gap_rate_sigma_rad_s;
+        let density = model.white_noise_rad_s_per_sqrt_hz;
+        let variances = density.component_mul(&density);
+        let rate_noise_density = m * Matrix3::from_diagonal(&variances) * m.transpose();
+        let gap_rate_var = config.gap_rate_sigma_rad_s * config.gap_rate_sigma_rad_s;
         let bias_var_per_s = match model.bias_model {
             BiasModel::None => 0.0,
             BiasModel::RandomWalk {
@@ -77,8 +81,8 @@ impl StepModel {
         };
         Self {
             camera_from_gyro_scaled: m,
-            rate_noise_cov,
-            rate_noise_cov_gap: rate_noise_cov + Matrix3::identity() * gap_var,
+            rate_noise_density,
+            gap_rate_var,
             gap_limit_s: config.gap_limit_s,
             bias_var_per_s,
             weights: SigmaWeights::new(
@@ -87,6 +91,20 @@ impl StepModel {
                 config.sigma_beta,
                 config.sigma_kappa,
             ),
+        }
+    }
+}
+
+impl StepModel {
+    /// The camera-frame rate-noise density a step of the held reading `dt_full_s` long
+    /// adds per second, rad²/s: `M·diag(d²)·Mᵀ`, plus `σ_gap²·dt_full·I` when the step is
+    /// longer than the gap limit.
+    #[inline(always)]
+    pub fn noise_density_of_step(&self, dt_full_s: f64) -> Matrix3<f64> {
+        if dt_full_s > self.gap_limit_s {
+            self.rate_noise_density + Matrix3::identity() * (self.gap_rate_var * dt_full_s)
+        } else {
+            self.rate_noise_density
         }
     }
 }
@@ -408,8 +426,9 @@ impl<const N: usize> UkfState<N> {
     }
 }
 
-/// The lower triangle (`(a, b)`, `b ≤ a`, row by row) of `Q_angles = T·C·Tᵀ·dt_full·dt`,
-/// T eq. 1's matrix (rows dec, roll, ra) at the start of the step:
+/// The lower triangle (`(a, b)`, `b ≤ a`, row by row) of `Q_angles = T·C·Tᵀ·dt`, with
+/// `C = M·diag(d²)·Mᵀ` ([`StepModel::noise_density_of_step`]: plus `σ_gap²·dt_full·I` on a
+/// gap) and T eq. 1's matrix (rows dec, roll, ra) at the start of the step:
 ///
 /// ```text
 ///     ⎡  cos r           0   sin r        ⎤
@@ -429,11 +448,7 @@ fn angle_noise(model: &StepModel, trig: &Trig, dt_s: f64, dt_full_s: f64) -> [f6
         [s_roll * tan_dec, 1.0, -c_roll * tan_dec],
         [-s_roll * sec_dec, 0.0, c_roll * sec_dec],
     ];
-    let c = if dt_full_s > model.gap_limit_s {
-        &model.rate_noise_cov_gap
-    } else {
-        &model.rate_noise_cov
-    };
+    let c = &model.noise_density_of_step(dt_full_s);
     // A = T·C; rows 0 and 2 of T have a zero in the middle, row 1 a one.
     let mut tc = [[0.0f64; 3]; 3];
     for j in 0..3 {
@@ -441,7 +456,7 @@ fn angle_noise(model: &StepModel, trig: &Trig, dt_s: f64, dt_full_s: f64) -> [f6
         tc[1][j] = (t[1][0] * c[(0, j)] + c[(1, j)]) + t[1][2] * c[(2, j)];
         tc[2][j] = t[2][0] * c[(0, j)] + t[2][2] * c[(2, j)];
     }
-    let scale = dt_full_s * dt_s;
+    let scale = dt_s;
     // (A·Tᵀ)[a][b] = Σⱼ A[a][j]·T[b][j]; T[b][1] is 0 for b = 0, 2 and 1 for b = 1.
     let entry = |a: usize, b: usize| -> f64 {
         let sum = if b == 1 {
@@ -533,12 +548,12 @@ mod tests {
             s_roll * s_dec / c_dec, 1.0, -c_roll * s_dec / c_dec,
             -s_roll / c_dec, 0.0, c_roll / c_dec,
         );
-        let cov = if dt_full_s > model.gap_limit_s {
-            model.rate_noise_cov_gap
-        } else {
-            model.rate_noise_cov
-        };
-        let q = t * cov * t.transpose() * (dt_full_s * dt_s);
+        // White noise: d²·dt through M; a gap adds σ_gap²·dt_full·dt.
+        let mut cov = model.rate_noise_density;
+        if dt_full_s > model.gap_limit_s {
+            cov += Matrix3::identity() * (model.gap_rate_var * dt_full_s);
+        }
+        let q = t * cov * t.transpose() * dt_s;
         for a in 0..3 {
             for b in 0..3 {
                 p[(a, b)] += q[(a, b)];
@@ -588,7 +603,7 @@ mod tests {
         let model = GyroModel {
             camera_from_gyro_scaled: m,
             readout_lag_s: 0.0,
-            white_noise_rad_s: Vector3::new(2e-4, 1.5e-4, 3e-4),
+            white_noise_rad_s_per_sqrt_hz: Vector3::new(2e-5, 1.5e-5, 3e-5),
             bias_model: if n == 3 {
                 BiasModel::None
             } else {
@@ -605,7 +620,8 @@ mod tests {
     }
 
     /// A random prediction: model, state, reading, `dt_s`, `dt_full_s`. Rates up to 2°/s,
-    /// steps from one sample to a long gap (the general path), some split.
+    /// steps from one sample (at 50 Hz to 1 kHz) to a long gap (the general path), some
+    /// split.
     fn random_case<const N: usize>(
         rng: &mut TestRng,
         case: usize,
@@ -619,10 +635,11 @@ mod tests {
             rng.range(-1.0, 1.0),
             rng.range(-1.0, 1.0),
         ) * rate;
+        // Any gyro rate from 1 kHz to 50 Hz, jittered; every tenth step a gap.
         let dt_full_s = if case % 10 == 9 {
             rng.range(0.5, 3.0)
         } else {
-            1.0 / 100.16
+            rng.log_range(1.0 / 1000.0, 1.0 / 50.0)
         };
         let dt_s = if case % 4 == 3 {
             dt_full_s * rng.range(0.0, 1.0)
@@ -770,6 +787,44 @@ mod tests {
         paths::<3>(0x0a5c_0003);
     }
 
+    /// The white process noise of a step is `d²·Δt` at any rate; at regular 100.16 Hz
+    /// steps (on the nanosecond grid) it is the old per-sample model `σ²·Δt²` with
+    /// `σ = d·√100.16` to ~1e-7; a step split at a solution adds the same in its parts.
+    #[test]
+    fn white_process_noise_is_the_density_squared_times_the_step() {
+        let mut rng = TestRng(0xd5_0001);
+        let model = step_model(6, &mut rng, 1.0);
+        let trig = Trig::new(0.3, -1.1);
+        for dt_s in [1e-3, 0.005, 0.009_984_025, 0.02] {
+            let q = angle_noise(&model, &trig, dt_s, dt_s);
+            let per_second = angle_noise(&model, &trig, 1.0, dt_s);
+            for k in 0..6 {
+                assert!((q[k] - per_second[k] * dt_s).abs() <= 1e-15 * per_second[k].abs());
+            }
+            let (first, second) = (dt_s * 0.3, dt_s * 0.7);
+            let parts = [
+                angle_noise(&model, &trig, first, dt_s),
+                angle_noise(&model, &trig, second, dt_s),
+            ];
+            for k in 0..6 {
+                let sum = parts[0][k] + parts[1][k];
+                assert!((sum - q[k]).abs() <= 1e-14 * q[k].abs().max(1e-300), "{k}");
+            }
+        }
+        // 100.16 Hz on the nanosecond grid: 9 984 025 or 9 984 026 ns.
+        let dt_s = 9_984_026e-9;
+        let new = angle_noise(&model, &trig, dt_s, dt_s);
+        let old = angle_noise(&model, &trig, 1.0, dt_s).map(|v| v * 100.16 * dt_s * dt_s);
+        for k in 0..6 {
+            assert!(
+                (new[k] / old[k] - 1.0).abs() < 2e-7,
+                "{k}: {:e} vs {:e}",
+                new[k],
+                old[k]
+            );
+        }
+    }
+
     /// [`angle_noise`] gives the bits of the matrix product it replaces.
     #[test]
     fn angle_noise_is_the_matrix_product_to_the_bit() {
@@ -789,11 +844,11 @@ mod tests {
                 -s_roll * sec_dec, 0.0, c_roll * sec_dec,
             );
             let cov = if dt_full_s > model.gap_limit_s {
-                &model.rate_noise_cov_gap
+                model.rate_noise_density + Matrix3::identity() * (model.gap_rate_var * dt_full_s)
             } else {
-                &model.rate_noise_cov
+                model.rate_noise_density
             };
-            let want = t * cov * t.transpose() * (dt_full_s * dt_s);
+            let want = t * cov * t.transpose() * dt_s;
             let got = angle_noise(&model, &trig, dt_s, dt_full_s);
             let mut k = 0;
             for a in 0..3 {

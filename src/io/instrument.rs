@@ -70,8 +70,14 @@ pub struct GyroBoxDescription {
     pub gains: Option<[f64; 3]>,
     /// The readout lag to remove, s.
     pub readout_lag_s: Option<f64>,
-    /// Per-sample white-noise σ at 100.16 Hz, as read out, rad/s.
+    /// The white noise as a per-sample σ at 100.16 Hz ([`PER_SAMPLE_KEY_RATE_HZ`]), as
+    /// read out, rad/s: the old key, read for logs that carry it; its meaning does not
+    /// change with the log's own rate. Read it through
+    /// [`GyroBoxDescription::white_noise_density`].
     pub white_noise_rad_s: Option<f64>,
+    /// The white-noise density `d` as read out, rad/s/√Hz (= the angle random walk,
+    /// rad/√s): the one representation for every rate ([`GyroBoxDescription::white_noise_density`]).
+    pub white_noise_rad_s_per_sqrt_hz: Option<f64>,
     /// `none` (3-state filter) or `random_walk` (6-state).
     pub bias_model: Option<BiasModelKind>,
     /// Bias random-walk density, rad/s/√s.
@@ -81,12 +87,21 @@ pub struct GyroBoxDescription {
 impl GyroBoxDescription {
     /// Each value given, overridden by `over`'s where it gives one.
     pub fn overridden_by(&self, over: &GyroBoxDescription) -> GyroBoxDescription {
+        let white =
+            if over.white_noise_rad_s.is_some() || over.white_noise_rad_s_per_sqrt_hz.is_some() {
+                over
+            } else {
+                self
+            };
         GyroBoxDescription {
             misalignment_rad: over.misalignment_rad.or(self.misalignment_rad),
             rotation_rad: over.rotation_rad.or(self.rotation_rad),
             gains: over.gains.or(self.gains),
             readout_lag_s: over.readout_lag_s.or(self.readout_lag_s),
-            white_noise_rad_s: over.white_noise_rad_s.or(self.white_noise_rad_s),
+            // The white noise is one quantity under two keys: an override by either
+            // replaces both of the description's.
+            white_noise_rad_s: white.white_noise_rad_s,
+            white_noise_rad_s_per_sqrt_hz: white.white_noise_rad_s_per_sqrt_hz,
             bias_model: over.bias_model.or(self.bias_model),
             bias_random_walk_rad_s_per_sqrt_s: over
                 .bias_random_walk_rad_s_per_sqrt_s
@@ -121,6 +136,10 @@ impl GyroBoxDescription {
             ("readout_lag_s", self.readout_lag_s),
             ("white_noise_rad_s", self.white_noise_rad_s),
             (
+                "white_noise_rad_s_per_sqrt_hz",
+                self.white_noise_rad_s_per_sqrt_hz,
+            ),
+            (
                 "bias_random_walk_rad_s_per_sqrt_s",
                 self.bias_random_walk_rad_s_per_sqrt_s,
             ),
@@ -134,9 +153,46 @@ impl GyroBoxDescription {
                 ));
             }
         }
+        self.white_noise_density(prefix)
+            .map_err(|reason| bad("white_noise_rad_s_per_sqrt_hz", reason))?;
         Ok(())
     }
+
+    /// The white-noise density `d`, rad/s/√Hz: `white_noise_rad_s_per_sqrt_hz` if given,
+    /// else the per-sample σ of `white_noise_rad_s` at 100.16 Hz as `σ/√100.16 Hz`
+    /// (whatever the log's own rate: the key's meaning is fixed). Both given and
+    /// disagreeing by more than 1e-9 relative is an error naming both keys (as
+    /// `{prefix}.…`) and values.
+    pub fn white_noise_density(&self, prefix: &str) -> std::result::Result<Option<f64>, String> {
+        let from_per_sample = self
+            .white_noise_rad_s
+            .map(|sigma| sigma / PER_SAMPLE_KEY_RATE_HZ.sqrt());
+        match (self.white_noise_rad_s_per_sqrt_hz, from_per_sample) {
+            (Some(d), Some(d_old)) => {
+                let scale = d.abs().max(d_old.abs());
+                if (d - d_old).abs() > 1e-9 * scale {
+                    Err(format!(
+                        "`{prefix}.white_noise_rad_s_per_sqrt_hz` = {} and \
+                         `{prefix}.white_noise_rad_s` = {} (a per-sample σ at \
+                         {PER_SAMPLE_KEY_RATE_HZ} Hz, i.e. {} rad/s/√Hz) disagree; give one of them",
+                        Readable(d),
+                        Readable(self.white_noise_rad_s.unwrap_or(f64::NAN)),
+                        Readable(d_old)
+                    ))
+                } else {
+                    Ok(Some(d))
+                }
+            }
+            (Some(d), None) => Ok(Some(d)),
+            (None, d_old) => Ok(d_old),
+        }
+    }
 }
+
+/// The rate at which the old key `gyro_box.X.white_noise_rad_s` is a per-sample σ: the
+/// paper's 100.16 Hz, whatever the log's own rate (the key keeps the meaning it was
+/// written with). `d = σ/√100.16 Hz`.
+pub const PER_SAMPLE_KEY_RATE_HZ: f64 = 100.16;
 
 /// Everything known about the instrument from one record.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -167,6 +223,7 @@ impl Instrument {
                 gains: reader.array(&key("gains"))?,
                 readout_lag_s: reader.f64(&key("readout_lag_s"))?,
                 white_noise_rad_s: reader.f64(&key("white_noise_rad_s"))?,
+                white_noise_rad_s_per_sqrt_hz: reader.f64(&key("white_noise_rad_s_per_sqrt_hz"))?,
                 bias_model,
                 bias_random_walk_rad_s_per_sqrt_s: reader
                     .f64(&key("bias_random_walk_rad_s_per_sqrt_s"))?,

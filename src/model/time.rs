@@ -9,7 +9,10 @@
 use std::fmt;
 use std::str::FromStr;
 
-/// The flight computer's loop rate, at which gyro samples are written (conventions.md §4).
+/// The simulator's gyro rate: the paper's flight-computer loop, 100.16 Hz (conventions.md
+/// §4), at which `simulate` and `example` write gyro samples. No command's method assumes
+/// it: the filter, calibration, evaluation, `allan` and `realtime` work at the log's own
+/// rate (each step's own length, or the log's median interval), jittered or not.
 pub const SENSOR_RATE_HZ: f64 = 100.16;
 
 const NANOS_PER_SEC: u64 = 1_000_000_000;

@@ -34,8 +34,13 @@ use crate::model::kinematics::body_rate_between;
 use crate::model::time::Timestamp;
 use crate::model::units::rad_to_arcsec;
 
-/// The gyro specification's white noise per sample (paper fig. 3), ″/s.
+/// The gyro specification's white noise per sample at the paper's 100.16 Hz (fig. 3), ″/s.
 pub const SPEC_WHITE_NOISE_ARCSEC_S: f64 = 40.0;
+
+/// The same as a density, ″/√s (= ″/s/√Hz, the angle random walk): 40/√100.16 ≈ 3.997.
+pub fn spec_white_density_arcsec_per_sqrt_s() -> f64 {
+    SPEC_WHITE_NOISE_ARCSEC_S / crate::io::instrument::PER_SAMPLE_KEY_RATE_HZ.sqrt()
+}
 
 /// What to compute, checked by [`allan_report`].
 #[derive(Clone, Debug)]
@@ -67,8 +72,13 @@ pub struct PointReport {
 pub struct GyroReport {
     /// 1, 2 or 3.
     pub gyro: usize,
-    /// The white level read at τ = one sample off the −1/2 slope, ″/s per sample.
+    /// The white level read at τ = one sample (τ0, the log's median interval) off the
+    /// −1/2 slope, ″/s per sample at the log's rate.
     pub white_level_arcsec_s: Option<f64>,
+    /// The same as a density d = level·√τ0, ″/√s (= ″/s/√Hz): the deviation the −1/2
+    /// slope gives at τ = 1 s, the angle random walk; the instrument key
+    /// `gyro_box.X.white_noise_rad_s_per_sqrt_hz` in arcseconds.
+    pub white_density_arcsec_per_sqrt_s: Option<f64>,
     /// The log-log slope over the range read (−0.5 for white noise).
     pub white_slope: Option<f64>,
     pub white_tau_range_s: [f64; 2],
@@ -265,6 +275,7 @@ fn channel(args: &AllanOptions, log: &LogFile, topic: &str) -> Result<ChannelRep
         gyros.push(GyroReport {
             gyro: i + 1,
             white_level_arcsec_s: white.map(|w| w.per_sample),
+            white_density_arcsec_per_sqrt_s: white.map(|w| w.per_sample * grid.tau0_s.sqrt()),
             white_slope: white.map(|w| w.slope),
             white_tau_range_s: [args.white_from_s, args.white_to_s],
             minimum_tau_s: lowest.map(|m| m.tau_s),
@@ -322,11 +333,17 @@ pub fn table(report: &AllanReport) -> String {
             c.topic, c.n_samples, c.tau0_s, c.n_missing, c.n_gaps, c.series
         ));
         out.push_str(
-            "gyro  white level (−1/2 slope)      minimum (bias instability; within 10 %)  paper\n",
+            "gyro  white level: density, per sample (−1/2 slope)  minimum (bias instability; within 10 %)  paper\n",
         );
         for g in &c.gyros {
-            let white = match (g.white_level_arcsec_s, g.white_slope) {
-                (Some(w), Some(s)) => format!("{w:6.2}″/s (slope {s:+.2})"),
+            let white = match (
+                g.white_density_arcsec_per_sqrt_s,
+                g.white_level_arcsec_s,
+                g.white_slope,
+            ) {
+                (Some(d), Some(w), Some(s)) => {
+                    format!("{d:6.3}″/√s, {w:6.2}″/s (slope {s:+.2})")
+                }
                 _ => "unavailable".into(),
             };
             let floor = match (g.minimum_arcsec_s, g.minimum_tau_s, g.minimum_interior) {
@@ -340,8 +357,9 @@ pub fn table(report: &AllanReport) -> String {
                 _ => "unavailable".into(),
             };
             out.push_str(&format!(
-                "{:>4}  {white:<29}  {floor:<40}  {SPEC_WHITE_NOISE_ARCSEC_S}″/s spec, floor ≈ 200 s\n",
-                g.gyro
+                "{:>4}  {white:<43}  {floor:<40}  {:.3}″/√s spec ({SPEC_WHITE_NOISE_ARCSEC_S}″/s at 100.16 Hz), floor ≈ 200 s\n",
+                g.gyro,
+                spec_white_density_arcsec_per_sqrt_s()
             ));
         }
     }
@@ -360,9 +378,7 @@ pub fn write_json(path: &Path, report: &AllanReport, log: &Path) -> Result<()> {
 /// Fig. 3 of every channel's gyros.
 pub fn write_plot(path: &Path, report: &AllanReport, log: &Path) -> Result<()> {
     let mut curves = Vec::new();
-    let mut tau0_s = 1.0 / crate::model::time::SENSOR_RATE_HZ;
     for c in &report.channels {
-        tau0_s = c.tau0_s;
         for g in &c.gyros {
             let points: Vec<AllanPoint> = g
                 .points
@@ -374,8 +390,8 @@ pub fn write_plot(path: &Path, report: &AllanReport, log: &Path) -> Result<()> {
                 })
                 .collect();
             let white = g
-                .white_level_arcsec_s
-                .map(|w| format!(" ({w:.1}″/s)"))
+                .white_density_arcsec_per_sqrt_s
+                .map(|d| format!(" ({d:.2}″/√s)"))
                 .unwrap_or_default();
             curves.push((format!("{} gyro {}{white}", c.topic, g.gyro), points));
         }
@@ -392,6 +408,6 @@ pub fn write_plot(path: &Path, report: &AllanReport, log: &Path) -> Result<()> {
             "readings as they are"
         }
     );
-    let text = plots::allan(&curves, tau0_s, SPEC_WHITE_NOISE_ARCSEC_S, &title);
+    let text = plots::allan(&curves, spec_white_density_arcsec_per_sqrt_s(), &title);
     write_file(path, text.as_bytes(), &[log])
 }

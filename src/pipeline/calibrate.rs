@@ -96,7 +96,7 @@ pub fn calibrate(
         readout_lag_s: resolved.readout_lag_s,
     };
     let noise = NoiseModel {
-        white_noise_rad_s: model.white_noise_rad_s,
+        white_noise_rad_s_per_sqrt_hz: model.white_noise_rad_s_per_sqrt_hz,
         bias_model: model.bias_model,
     };
     let fitting = Instant::now();

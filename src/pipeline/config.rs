@@ -151,7 +151,8 @@ pub struct ResolvedBox {
     pub geometry: GyroGeometry,
     pub gains: [f64; 3],
     pub readout_lag_s: f64,
-    pub white_noise_rad_s: f64,
+    /// The white-noise density `d`, rad/s/√Hz (`gyro_box.X.white_noise_rad_s_per_sqrt_hz`).
+    pub white_noise_rad_s_per_sqrt_hz: f64,
     pub bias_model: BiasModel,
 }
 
@@ -180,9 +181,16 @@ pub fn resolve_box(
     let both = known.overridden_by(&over);
     let gains = both.gains.unwrap_or([1.0; 3]);
     let readout_lag_s = both.readout_lag_s.ok_or_else(|| missing("readout_lag_s"))?;
-    let white_noise_rad_s = both
-        .white_noise_rad_s
-        .ok_or_else(|| missing("white_noise_rad_s"))?;
+    // The density, or the old per-sample key at 100.16 Hz; both, disagreeing, is an
+    // error naming the two (the log's own pair was checked when it was read).
+    let prefix = format!("gyro_box.{gyro_box}");
+    let white_noise_rad_s_per_sqrt_hz = both
+        .white_noise_density(&prefix)
+        .map_err(|reason| Error::Config {
+            field: format!("{prefix}.white_noise_rad_s_per_sqrt_hz"),
+            reason,
+        })?
+        .ok_or_else(|| missing("white_noise_rad_s_per_sqrt_hz"))?;
     let bias_model = match both.bias_model.unwrap_or(BiasModelKind::RandomWalk) {
         BiasModelKind::None => BiasModel::None,
         BiasModelKind::RandomWalk => BiasModel::RandomWalk {
@@ -205,7 +213,7 @@ pub fn resolve_box(
     let model = GyroModel {
         camera_from_gyro_scaled: inverse.camera_from_gyro_scaled,
         readout_lag_s,
-        white_noise_rad_s: Vector3::repeat(white_noise_rad_s),
+        white_noise_rad_s_per_sqrt_hz: Vector3::repeat(white_noise_rad_s_per_sqrt_hz),
         bias_model,
     };
     Ok((
@@ -214,7 +222,7 @@ pub fn resolve_box(
             geometry,
             gains,
             readout_lag_s,
-            white_noise_rad_s,
+            white_noise_rad_s_per_sqrt_hz,
             bias_model,
         },
         model,

@@ -615,15 +615,26 @@ fn theory_inputs(
     };
     let source = format!("{}: {}", file_name(log.path()), metadata::INSTRUMENT);
     let parsed = Instrument::from_record(log.path(), metadata::INSTRUMENT, record)?;
-    let key = format!("gyro_box.{gyro_box}.white_noise_rad_s");
-    let Some(white) = parsed
-        .boxes
-        .get(&gyro_box)
-        .and_then(|b| b.white_noise_rad_s)
-    else {
+    let key = format!("gyro_box.{gyro_box}.white_noise_rad_s_per_sqrt_hz");
+    // The density, or the old per-sample key at 100.16 Hz (their agreement was checked
+    // when the record was read).
+    let density = match parsed.boxes.get(&gyro_box) {
+        Some(b) => b
+            .white_noise_density(&format!("gyro_box.{gyro_box}"))
+            .map_err(|reason| Error::Metadata {
+                path: log.path().to_path_buf(),
+                record: metadata::INSTRUMENT.into(),
+                key: key.clone(),
+                reason,
+            })?,
+        None => None,
+    };
+    let Some(white) = density else {
         context
             .unavailable
-            .push(format!("theory: {source} has no `{key}`"));
+            .push(format!(
+                "theory: {source} has no `{key}` (nor the per-sample `gyro_box.{gyro_box}.white_noise_rad_s`)"
+            ));
         return Ok(None);
     };
     let Some(dt_s) = sample_period_s(sample_times) else {
@@ -659,7 +670,7 @@ fn theory_inputs(
     };
     context.instrument_from = Some(source);
     Ok(Some(TheoryInputs {
-        gyro_white_noise_rad_s: white,
+        gyro_white_noise_rad_s_per_sqrt_hz: white,
         sample_period_s: dt_s,
         sigma_sc_rad,
         gyro_bias_random_walk_rad_s_per_sqrt_s: parsed

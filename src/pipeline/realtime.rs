@@ -236,7 +236,14 @@ pub fn read_preflight(log: &LogFile, config: &Config) -> Result<Preflight> {
     Ok(Preflight {
         gains: known.gains,
         readout_lag_s: known.readout_lag_s,
-        white_noise_rad_s: known.white_noise_rad_s,
+        white_noise_rad_s_per_sqrt_hz: known
+            .white_noise_density(&format!("gyro_box.{id}"))
+            .map_err(|reason| Error::Metadata {
+                path: log.path().to_path_buf(),
+                record: metadata::INSTRUMENT.into(),
+                key: format!("gyro_box.{id}.white_noise_rad_s_per_sqrt_hz"),
+                reason,
+            })?,
         bias_random_walk_rad_s_per_sqrt_s: known.bias_random_walk_rad_s_per_sqrt_s,
         coarse_offsets_rad,
         camera_alignment_rad: instrument.camera_alignment_rad,

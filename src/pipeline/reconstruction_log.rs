@@ -20,7 +20,7 @@ use crate::io::metadata::{self, Record, format_array, format_f64, gyro_box_key};
 use crate::io::topics;
 use crate::io::writer::{Channel, WriterOptions};
 use crate::io::{LogWriter, Provenance};
-use crate::model::time::{SENSOR_RATE_HZ, Timestamp};
+use crate::model::time::Timestamp;
 use crate::pipeline::config::{CameraChoice, ResolvedBox};
 use crate::pipeline::flight::Flight;
 use crate::pipeline::reconstruct::{ReconstructOptions, Summary, reconstruct};
@@ -157,8 +157,8 @@ fn reconstruction_record(
         format_f64(resolved.readout_lag_s),
     );
     r.insert(
-        gyro_box_key(id, "white_noise_rad_s"),
-        format_f64(resolved.white_noise_rad_s),
+        gyro_box_key(id, "white_noise_rad_s_per_sqrt_hz"),
+        format_f64(resolved.white_noise_rad_s_per_sqrt_hz),
     );
     let (name, q) = match resolved.bias_model {
         BiasModel::None => ("none", None),
@@ -231,7 +231,11 @@ impl EncodedBlock {
 /// decimated streams after it.
 #[derive(Clone, Debug)]
 pub struct ReconstructionEncoder {
-    tf_every: usize,
+    /// `/tf` every this many seconds.
+    tf_interval_s: f64,
+    /// `/tf` every this many samples: the interval over the log's own median sample
+    /// interval, set from the first reconstruction encoded.
+    tf_every: Option<usize>,
     samples: usize,
 }
 
@@ -252,9 +256,24 @@ impl ReconstructionEncoder {
             b.entries.clear();
             b
         };
+        let tf_every = match self.tf_every {
+            Some(every) => every,
+            None => {
+                let every = samples_per_interval(&r.averaged, self.tf_interval_s);
+                if !r.averaged.is_empty() {
+                    self.tf_every = Some(every);
+                }
+                every
+            }
+        };
         for (b, samples) in r.averaged.chunks(BLOCK_SAMPLES).enumerate() {
             let mut out = block();
-            self.encode_averaged(&mut out, samples, self.samples + b * BLOCK_SAMPLES)?;
+            self.encode_averaged(
+                &mut out,
+                samples,
+                self.samples + b * BLOCK_SAMPLES,
+                tf_every,
+            )?;
             sink(out)?;
         }
         self.samples += r.averaged.len();
@@ -292,16 +311,33 @@ impl ReconstructionEncoder {
         out: &mut EncodedBlock,
         block: &[crate::filter::Estimate],
         first: usize,
+        tf_every: usize,
     ) -> Result<()> {
         for (i, e) in block.iter().enumerate() {
             out.push(Slot::Averaged, e.t, &estimate_msg(e))?;
-            if (first + i).is_multiple_of(self.tf_every) {
+            if (first + i).is_multiple_of(tf_every) {
                 let msg = FrameTransformMsg::equatorial(e.t, "camera", &e.attitude);
                 out.push(Slot::Tf, e.t, &msg)?;
             }
         }
         Ok(())
     }
+}
+
+/// How many samples of `estimates` make `interval_s`, at their median spacing (at least
+/// one): the log's own rate, jittered or not.
+fn samples_per_interval(estimates: &[crate::filter::Estimate], interval_s: f64) -> usize {
+    let mut spacings_ns: Vec<u64> = estimates
+        .windows(2)
+        .map(|w| w[1].t.0.saturating_sub(w[0].t.0))
+        .filter(|&d| d > 0)
+        .collect();
+    if spacings_ns.is_empty() {
+        return 1;
+    }
+    let middle = spacings_ns.len() / 2;
+    let median_s = *spacings_ns.select_nth_unstable(middle).1 as f64 * 1e-9;
+    ((interval_s / median_s).round() as usize).max(1)
 }
 
 fn residual_msg(res: &crate::filter::Residual) -> ResidualMsg {
@@ -350,7 +386,8 @@ impl<'a> ReconstructionWriter<'a> {
             bias: out.channel(topics::RECONSTRUCTION_GYRO_BIAS)?,
             residuals: out.channel(topics::RECONSTRUCTION_RESIDUALS)?,
             encoder: ReconstructionEncoder {
-                tf_every: ((tf_interval_s * SENSOR_RATE_HZ).round() as usize).max(1),
+                tf_interval_s,
+                tf_every: None,
                 samples: 0,
             },
             out,

@@ -507,11 +507,10 @@ impl RealtimeConfig {
         } else {
             3f64.sqrt() * 10.0
         });
-        let sample_s = 1.0 / crate::model::time::SENSOR_RATE_HZ;
         let arw_rad_sqrt_s = match g.angle_random_walk_arcsec_sqrt_s {
             Some(a) => arcsec_to_rad(a),
-            // A per-sample σ of the rate integrates to σ·dt per step: σ·√dt per √s.
-            None => preflight.white_noise_rad_s.unwrap_or(0.0) * sample_s.sqrt(),
+            // The white-noise density is the angle random walk, whatever the rate.
+            None => preflight.white_noise_rad_s_per_sqrt_hz.unwrap_or(0.0),
         };
         let mut camera_alignment_rad = preflight.camera_alignment_rad.clone();
         if let Some(a) = self.star_cameras.camera1_alignment_deg {
@@ -698,7 +697,7 @@ mod tests {
         let mut preflight = Preflight {
             gains: Some([1.001, 1.0, 0.999]),
             readout_lag_s: Some(0.038),
-            white_noise_rad_s: Some(arcsec_to_rad(40.0)),
+            white_noise_rad_s_per_sqrt_hz: Some(arcsec_to_rad(40.0 / 100.16f64.sqrt())),
             ..Preflight::default()
         };
         preflight
@@ -714,7 +713,7 @@ mod tests {
         // Missing offsets are noted; R assumed identity is noted.
         assert!(s.notes.iter().any(|n| n.contains("magnetometer")));
         assert!(s.notes.iter().any(|n| n.contains("identity")));
-        // ARW of 40″/s per sample at 100.16 Hz: 4.0″/√s.
+        // The density is the ARW: 40″/s per sample at 100.16 Hz is 4.0″/√s.
         assert!((s.arw_rad_sqrt_s / arcsec_to_rad(4.0) - 1.0).abs() < 0.01);
         let config = RealtimeConfig::from_json_overlay(
             r#"{"gyro": {"readout_lag_s": 0.01, "rotation_deg": [1, 2, 3]}, "dgps": {"offset_deg": 0.5}}"#,

@@ -19,8 +19,8 @@ pub struct Preflight {
     pub gains: Option<[f64; 3]>,
     /// The chosen box's readout lag, s.
     pub readout_lag_s: Option<f64>,
-    /// The chosen box's per-sample white σ, rad/s.
-    pub white_noise_rad_s: Option<f64>,
+    /// The chosen box's white-noise density, rad/s/√Hz (= its angle random walk, rad/√s).
+    pub white_noise_rad_s_per_sqrt_hz: Option<f64>,
     /// The chosen box's bias random walk, rad/s/√s.
     pub bias_random_walk_rad_s_per_sqrt_s: Option<f64>,
     /// `coarse.<name>.offset_rad` by sensor name.

@@ -299,9 +299,9 @@ pub fn draw_records(config: &SimConfig) -> Result<(Vec<DrawnBox>, FlightRecords)
             drawn.lag_s
         };
         i.insert(gyro_box_key(id, "readout_lag_s"), format_f64(known_lag_s));
-        // eq. 2's white level as a per-sample σ at 100.16 Hz (what the filter's process
-        // noise needs); with WhiteNoiseLevel::OutputSample the spectrum is raised by the
-        // box-car's noise gain, and so is this.
+        // eq. 2's white level as a density d = √(n/2) (what the filter's process noise
+        // needs: d²·Δt per step, at any rate); with WhiteNoiseLevel::OutputSample the
+        // spectrum is raised by the box-car's noise gain, and so is this.
         let level = match (box_config.readout.enabled, box_config.white_noise_level) {
             (true, WhiteNoiseLevel::OutputSample) => BoxcarReadout::new(&box_config.readout)
                 .map(|r| {
@@ -312,9 +312,9 @@ pub fn draw_records(config: &SimConfig) -> Result<(Vec<DrawnBox>, FlightRecords)
             _ => 1.0,
         };
         i.insert(
-            gyro_box_key(id, "white_noise_rad_s"),
+            gyro_box_key(id, "white_noise_rad_s_per_sqrt_hz"),
             format_f64(if box_config.noise.white_enabled {
-                level * box_config.noise.white_sigma_rad_s_at(SENSOR_RATE_HZ)
+                level * box_config.noise.white_density_rad_s_per_sqrt_hz()
             } else {
                 0.0
             }),

@@ -371,6 +371,12 @@ impl GyroNoiseConfig {
         2.0 * arcsec_to_rad(self.white_noise_arcsec_s).powi(2) / SENSOR_RATE_HZ
     }
 
+    /// The white-noise density `d = √(n/2)`, rad/s/√Hz (the angle random walk, rad/√s):
+    /// the per-sample σ at any `f_s` is `d·√f_s`.
+    pub fn white_density_rad_s_per_sqrt_hz(&self) -> f64 {
+        (0.5 * self.white_psd_rad2_s2_hz()).sqrt()
+    }
+
     /// The per-sample σ at `sample_rate_hz` with the same PSD, `√(n·f_s/2)`, rad/s.
     pub fn white_sigma_rad_s_at(&self, sample_rate_hz: f64) -> f64 {
         (0.5 * self.white_psd_rad2_s2_hz() * sample_rate_hz).sqrt()

@@ -206,7 +206,7 @@ fn a_flipped_bit_inside_a_zstd_chunk_is_refused_naming_the_chunk_and_left_out_wh
     let value = |key: &str| -> f64 { instrument[key].parse().expect("a number") };
     let config = serde_json::json!({"gyro_box": {"A": {
         "readout_lag_s": value("gyro_box.A.readout_lag_s"),
-        "white_noise_rad_s": value("gyro_box.A.white_noise_rad_s"),
+        "white_noise_rad_s_per_sqrt_hz": value("gyro_box.A.white_noise_rad_s_per_sqrt_hz"),
     }}});
     let config_path = variant(dir.path(), "instrument.json", config.to_string().as_bytes());
     let out = reconstruct(

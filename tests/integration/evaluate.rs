@@ -747,6 +747,26 @@ fn allan_reads_the_white_level_off_a_flight_with_the_motion_removed() {
     for level in white_levels(&report) {
         assert!(relative(level, 40.0) < 0.05, "white level {level:.2}″/s");
     }
+    // The same as a density: 40″/s at 100.16 Hz is 40/√100.16 = 3.997″/√s.
+    for g in report["channels"]
+        .as_array()
+        .expect("channels")
+        .iter()
+        .flat_map(|c| c["gyros"].as_array().expect("gyros").iter())
+    {
+        let density = g["white_density_arcsec_per_sqrt_s"]
+            .as_f64()
+            .expect("density");
+        let level = g["white_level_arcsec_s"].as_f64().expect("level");
+        assert!(
+            relative(density, 40.0 / 100.16f64.sqrt()) < 0.05,
+            "{density:.3}″/√s"
+        );
+        assert!(
+            relative(density, level / 100.16f64.sqrt()) < 1e-3,
+            "{density} vs {level}"
+        );
+    }
     assert!(
         std::fs::read_to_string(&plot)
             .expect("svg")
@@ -1129,8 +1149,12 @@ fn the_six_state_model_at_the_filters_own_noise_is_the_ukf_estimate() {
     let instrument = Instrument::from_record(&recon, metadata::INSTRUMENT, &record).expect("read");
     let gyro = &instrument.boxes[&GyroBoxId::A];
     let times = &loaded.sample_times;
-    let period_s = times[times.len() - 1].seconds_since(times[0]) / (times.len() - 1) as f64;
-    let a = gyro.white_noise_rad_s.expect("white noise").powi(2) * period_s;
+    // The density's square is the angle variance per second, whatever the rate.
+    let a = gyro
+        .white_noise_density("gyro_box.A")
+        .expect("one white level")
+        .expect("white noise")
+        .powi(2);
     let q = gyro
         .bias_random_walk_rad_s_per_sqrt_s
         .expect("bias walk")
