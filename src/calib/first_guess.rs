@@ -162,7 +162,8 @@ pub fn kabsch(h: &Matrix3<f64>) -> Rotation3<f64> {
 
 /// Fits R and a bias per block of `bias_block_s` to the pairs, jointly (module docs):
 /// Gauss–Newton on `a_i − exp([ε]×)·R·(b_i + B_i·β_k)` over the rotation increment ε and
-/// every block's β, with the priors N(0, `rotation_prior_sigma_rad`) on the rotation and
+/// every block's β, with the priors N(0, `rotation_prior_sigma_rad`) on the rotation
+/// `R·prior_centreᵀ` (the given mount, which may be 90° or 180°; the search starts there) and
 /// N(0, `bias_prior_sigma_rad_s`) on each β, the pairs weighted by the misfit they show
 /// (σ² per component from the previous round, floored at `floor_rad`²). Solved jointly,
 /// a rotation that a change of the biases could mimic — little net rotation between
@@ -170,6 +171,7 @@ pub fn kabsch(h: &Matrix3<f64>) -> Rotation3<f64> {
 /// prior's centre. `None` with no pairs.
 pub fn fit_rotation(
     pairs: &[RotationPair],
+    prior_centre: &Rotation3<f64>,
     bias_block_s: f64,
     rotation_prior_sigma_rad: f64,
     bias_prior_sigma_rad_s: f64,
@@ -186,7 +188,8 @@ pub fn fit_rotation(
         })
         .collect();
     let n = 3 + 3 * blocks.len();
-    let mut rotation = Rotation3::identity();
+    let mut rotation = *prior_centre;
+    let centre_inverse = prior_centre.inverse();
     let mut beta = DVector::<f64>::zeros(n - 3);
     let misfit = |rotation: &Rotation3<f64>, beta: &DVector<f64>, i: usize| {
         let p = &pairs[i];
@@ -217,8 +220,8 @@ pub fn fit_rotation(
             normal += j.transpose() * &j / noise2;
             gradient += j.transpose() * r / noise2;
         }
-        // Priors: on the rotation (log R + ε)/σ_r, on each β/σ_b.
-        let log_r = log_so3(&rotation);
+        // Priors: on the rotation (log(R·R₀ᵀ) + ε)/σ_r, on each β/σ_b.
+        let log_r = log_so3(&(rotation * centre_inverse));
         for a in 0..3 {
             let w = 1.0 / (rotation_prior_sigma_rad * rotation_prior_sigma_rad);
             normal[(a, a)] += w;
@@ -309,7 +312,8 @@ mod tests {
         }];
         let pairs = rotation_pairs(&gyro, &fixes, &runs, &Matrix3::identity(), 0);
         assert_eq!(pairs.len(), fixes.len() - 1);
-        let (found, rms) = fit_rotation(&pairs, 1e9, 0.17, 1.5e-4, 1e-9).expect("pairs");
+        let (found, rms) =
+            fit_rotation(&pairs, &Rotation3::identity(), 1e9, 0.17, 1.5e-4, 1e-9).expect("pairs");
         let error = (found.inverse() * r).angle();
         assert!(error < 1e-5, "rotation off by {error:e} rad (rms {rms:e})");
     }

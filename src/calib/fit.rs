@@ -1,9 +1,11 @@
 //! The calibration: the closed-form first guess, Levenberg–Marquardt on the metric in
 //! coordinates scaled by the prior σ's, and the uncertainties at the solution.
 //!
-//! The fit works in `z = (p − p₀)/σ_prior` (p₀: 0 for the angles, the given value for the
-//! gains and lag; the rotation as a small rotation applied to the first guess, see
-//! `Coordinates`), within `|z| ≤ bound_sigmas`, and minimises
+//! The fit works in `z = (p − p₀)/σ_prior` (p₀: the given value — the `instrument`
+//! record's, or a config's over it, zero when neither says — for the angles, gains and lag;
+//! the rotation as a small rotation applied to the first guess, see `Coordinates`, its prior
+//! on the rotation `R·R₀ᵀ` between the fitted and the given R, so that a box mounted at 90°
+//! or 180° is refined about its mount), within `|z| ≤ bound_sigmas`, and minimises
 //! `Σ νᵀS⁻¹ν + w·|(p − p₀)/σ|²`: the metric ([`super::problem`]) plus the prior, which holds the
 //! directions the motion does not excite ([`super::uncertainty`]) and is negligible in
 //! the others. Each evaluation is one forward and one backward pass per run, which give
@@ -118,8 +120,11 @@ impl Calibration {
 /// The prior's centre and σ of one parameter.
 fn prior(param: Param, given: &BoxParams, config: &CalibConfig) -> (f64, f64) {
     match param {
-        Param::Theta1 | Param::Theta2 | Param::Phi2 => (0.0, config.misalignment_prior_sigma_rad),
-        Param::R1 | Param::R2 | Param::R3 => (0.0, config.rotation_prior_sigma_rad),
+        Param::Theta1 | Param::Theta2 | Param::Phi2 => {
+            (given.get(param), config.misalignment_prior_sigma_rad)
+        }
+        // The centre of the rotation's prior is the given R as a whole (`Coordinates`).
+        Param::R1 | Param::R2 | Param::R3 => (given.get(param), config.rotation_prior_sigma_rad),
         Param::Gain(_) => (given.get(param), config.gain_prior_sigma),
         Param::ReadoutLag => (given.get(param), config.readout_lag_prior_sigma_s),
     }
@@ -137,6 +142,8 @@ struct Coordinates<'a> {
     sigma: &'a [f64],
     given: &'a BoxParams,
     reference: Rotation3<f64>,
+    /// `R₀ᵀ`, the given rotation's inverse: the prior is on `R·R₀ᵀ`.
+    prior_centre_inverse: Rotation3<f64>,
     rotation_sigma_rad: f64,
 }
 
@@ -150,15 +157,34 @@ impl Coordinates<'_> {
         rotation_angles_of((exp_so3(delta) * self.reference).matrix())
     }
 
+    /// The rotation angles of the prior's residual rotation `exp([δ]×)·R_ref·R₀ᵀ` (the
+    /// angles themselves when `R₀` is the identity, to the bit).
+    fn prior_euler(&self, delta: &Vector3<f64>) -> [f64; 3] {
+        rotation_angles_of((exp_so3(delta) * self.reference * self.prior_centre_inverse).matrix())
+    }
+
     /// `∂(r1, r2, r3)/∂δ` by central differences (a few matrix products).
     fn euler_per_delta(&self, z: &DVector<f64>) -> Matrix3<f64> {
+        self.per_delta(z, |delta| self.euler(delta))
+    }
+
+    /// The same for the prior's residual rotation ([`Coordinates::prior_euler`]).
+    fn prior_euler_per_delta(&self, z: &DVector<f64>) -> Matrix3<f64> {
+        self.per_delta(z, |delta| self.prior_euler(delta))
+    }
+
+    fn per_delta(
+        &self,
+        z: &DVector<f64>,
+        angles: impl Fn(&Vector3<f64>) -> [f64; 3],
+    ) -> Matrix3<f64> {
         let delta = self.delta(z);
         let h = 1e-6;
         let mut out = Matrix3::zeros();
         for c in 0..3 {
             let mut step = Vector3::zeros();
             step[c] = h;
-            let (plus, minus) = (self.euler(&(delta + step)), self.euler(&(delta - step)));
+            let (plus, minus) = (angles(&(delta + step)), angles(&(delta - step)));
             for e in 0..3 {
                 out[(e, c)] = (plus[e] - minus[e]) / (2.0 * h);
             }
@@ -177,15 +203,20 @@ impl Coordinates<'_> {
         p
     }
 
-    /// The prior's residuals before the weight: `(p − p₀)/σ` with the Euler angles.
+    /// The prior's residuals before the weight: `(p − p₀)/σ`, for the rotation the Euler
+    /// angles of `R·R₀ᵀ` over σ (with `R₀` the identity: the Euler angles of R).
     fn prior_z(&self, z: &DVector<f64>) -> DVector<f64> {
         let p = self.box_params(z);
+        let rotation = self.prior_euler(&self.delta(z));
         DVector::from_iterator(
             self.params.len(),
-            self.params
-                .iter()
-                .enumerate()
-                .map(|(i, &q)| (p.get(q) - self.centre[i]) / self.sigma[i]),
+            self.params.iter().enumerate().map(|(i, &q)| {
+                if (3..6).contains(&i) {
+                    rotation[i - 3] / self.sigma[i]
+                } else {
+                    (p.get(q) - self.centre[i]) / self.sigma[i]
+                }
+            }),
         )
     }
 
@@ -229,6 +260,7 @@ impl Coordinates<'_> {
         let n = self.params.len();
         let m = 3 * evaluation.rows.len();
         let euler_per_delta = self.euler_per_delta(z);
+        let prior_per_delta = self.prior_euler_per_delta(z);
         let mut residuals = DVector::zeros(m + n);
         let mut jacobian = DMatrix::zeros(m + n, n);
         for (i, row) in evaluation.rows.iter().enumerate() {
@@ -244,7 +276,7 @@ impl Coordinates<'_> {
             residuals[m + c] = weight * prior_z[c];
             if (3..6).contains(&c) {
                 for d in 0..3 {
-                    jacobian[(m + c, 3 + d)] = weight * euler_per_delta[(c - 3, d)];
+                    jacobian[(m + c, 3 + d)] = weight * prior_per_delta[(c - 3, d)];
                 }
             } else {
                 jacobian[(m + c, c)] = weight;
@@ -276,14 +308,25 @@ pub fn calibrate(
         params.iter().map(|&p| prior(p, given, config)).unzip();
     let bound = config.bound_sigmas;
 
-    // Where to start.
+    // Where to start: the closed form, within the bounds about the given R (each angle of
+    // `R·R₀ᵀ` clamped to ±bound·σ), or the given R.
     let mut start = *given;
+    let given_rotation = camera_from_box(&RotationAngles::from_array(given.rotation_rad));
     let (mut pairs_used, mut guess_rms_rad) = (0, 0.0);
     if config.first_guess == FirstGuessKind::ClosedForm
         && let Some((rotation, rms)) = closed_form_rotation(&problem, given, config)
     {
         let limit = bound * config.rotation_prior_sigma_rad;
-        start.rotation_rad = rotation.0.map(|r| r.clamp(-limit, limit));
+        start.rotation_rad = if given.rotation_rad == [0.0; 3] {
+            rotation.0.map(|r| r.clamp(-limit, limit))
+        } else {
+            let found = camera_from_box(&RotationAngles::from_array(rotation.0));
+            let offset = rotation_angles_of((found * given_rotation.inverse()).matrix())
+                .map(|r| r.clamp(-limit, limit));
+            rotation_angles_of(
+                (camera_from_box(&RotationAngles::from_array(offset)) * given_rotation).matrix(),
+            )
+        };
         pairs_used = rotation.1;
         guess_rms_rad = rms;
     }
@@ -293,6 +336,7 @@ pub fn calibrate(
         sigma: &sigma,
         given,
         reference: camera_from_box(&RotationAngles::from_array(start.rotation_rad)),
+        prior_centre_inverse: given_rotation.inverse(),
         rotation_sigma_rad: config.rotation_prior_sigma_rad,
     };
     let weight = config.prior_weight.sqrt();
@@ -414,6 +458,7 @@ fn closed_form_rotation(
     }
     let (rotation, rms) = fit_rotation(
         &pairs,
+        &camera_from_box(&RotationAngles::from_array(given.rotation_rad)),
         config.first_guess_bias_block_s,
         config.rotation_prior_sigma_rad,
         bias_prior_sigma_rad_s,

@@ -176,8 +176,9 @@ pub fn resolve_box(
         key: gyro_box_key(gyro_box, key),
         reason: "needed and not in the log; give it in --config under gyro_box".into(),
     };
-    // The orientation angles are the config's alone (zero until a calibration fits
-    // them); everything else falls back to the log's description.
+    // Every value falls back to the log's description: the orientation angles too (an
+    // importer writes the IMU's mount, which may be 90° or 180°, into `instrument`;
+    // zero when neither gives them, until a calibration fits them).
     let both = known.overridden_by(&over);
     let gains = both.gains.unwrap_or([1.0; 3]);
     let readout_lag_s = both.readout_lag_s.ok_or_else(|| missing("readout_lag_s"))?;
@@ -202,8 +203,8 @@ pub fn resolve_box(
         },
     };
     let geometry = GyroGeometry {
-        misalignment: MisalignmentAngles::from_array(over.misalignment_rad.unwrap_or_default()),
-        rotation: RotationAngles::from_array(over.rotation_rad.unwrap_or_default()),
+        misalignment: MisalignmentAngles::from_array(both.misalignment_rad.unwrap_or_default()),
+        rotation: RotationAngles::from_array(both.rotation_rad.unwrap_or_default()),
     };
     let gyro = GyroBox { geometry, gains };
     let inverse = gyro.inverse().ok_or_else(|| Error::Config {
