@@ -11,6 +11,7 @@ mod evaluate;
 mod fuzz;
 mod golden;
 mod io_logs;
+mod rates;
 mod realtime;
 mod reconstruct;
 mod simulate;
