@@ -13,6 +13,7 @@ mod golden;
 mod import_foreign;
 mod import_real;
 mod io_logs;
+mod rates;
 mod realtime;
 mod reconstruct;
 mod simulate;
