@@ -10,6 +10,26 @@
 //! Sources: `csv` (always), `dirfile` (GetData's C library, cargo feature `dirfile`),
 //! `ros2` (CDR-encoded `sensor_msgs/msg/Imu` and quaternion topics in an MCAP bag).
 
+#[cfg(feature = "dirfile")]
+pub mod dirfile;
 pub mod table;
 
 pub use table::{Source, Table, TimeUnit};
+
+/// The dirfile at `path` as a [`Source`], read through GetData (`dirfile::DirfileSource`).
+/// Without the cargo feature `dirfile` this is an error saying how to get it.
+pub fn open_dirfile(path: &std::path::Path) -> crate::error::Result<Box<dyn Source>> {
+    #[cfg(feature = "dirfile")]
+    {
+        Ok(Box::new(dirfile::DirfileSource::open(path)?))
+    }
+    #[cfg(not(feature = "dirfile"))]
+    {
+        Err(crate::error::Error::Import {
+            origin: format!("dirfile {}", path.display()),
+            reason: "this gyrostar was built without dirfile support: install libgetdata \
+                     (Debian: libgetdata-dev) and build with `--features dirfile`"
+                .into(),
+        })
+    }
+}
