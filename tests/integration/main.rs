@@ -10,6 +10,10 @@ mod common;
 mod evaluate;
 mod fuzz;
 mod golden;
+#[cfg(feature = "dirfile")]
+mod import_dirfile;
+#[cfg(not(feature = "dirfile"))]
+mod import_dirfile_absent;
 mod io_logs;
 mod realtime;
 mod reconstruct;
