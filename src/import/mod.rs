@@ -13,17 +13,27 @@
 pub mod build;
 pub mod clock;
 pub mod csv;
+#[cfg(feature = "dirfile")]
+pub mod dirfile;
 pub mod spec;
 pub mod table;
 
 pub use table::{Source, Table, TimeUnit};
 
-/// TEMPORARY until the dirfile source lands.
-pub fn open_dirfile(path: &std::path::Path) -> crate::Result<Box<dyn Source>> {
-    Err(crate::Error::Import { origin: path.display().to_string(), reason: "dirfile: not merged yet".into() })
-}
-
-/// TEMPORARY until the ROS 2 source lands.
-pub fn open_ros2(path: &std::path::Path) -> crate::Result<Box<dyn Source>> {
-    Err(crate::Error::Import { origin: path.display().to_string(), reason: "ros2: not merged yet".into() })
+/// The dirfile at `path` as a [`Source`], read through GetData (`dirfile::DirfileSource`).
+/// Without the cargo feature `dirfile` this is an error saying how to get it.
+pub fn open_dirfile(path: &std::path::Path) -> crate::error::Result<Box<dyn Source>> {
+    #[cfg(feature = "dirfile")]
+    {
+        Ok(Box::new(dirfile::DirfileSource::open(path)?))
+    }
+    #[cfg(not(feature = "dirfile"))]
+    {
+        Err(crate::error::Error::Import {
+            origin: format!("dirfile {}", path.display()),
+            reason: "this gyrostar was built without dirfile support: install libgetdata \
+                     (Debian: libgetdata-dev) and build with `--features dirfile`"
+                .into(),
+        })
+    }
 }
