@@ -10,6 +10,7 @@
 //! Sources: `csv` (always), `dirfile` (GetData's C library, cargo feature `dirfile`),
 //! `ros2` (CDR-encoded `sensor_msgs/msg/Imu` and quaternion topics in an MCAP bag).
 
+pub mod ros2;
 pub mod table;
 
 pub use table::{Source, Table, TimeUnit};
