@@ -10,6 +10,7 @@ mod common;
 mod evaluate;
 mod fuzz;
 mod golden;
+mod import_ros2;
 mod io_logs;
 mod realtime;
 mod reconstruct;
