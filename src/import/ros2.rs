@@ -43,6 +43,8 @@ pub const LOG_TIME: &str = "log_time";
 pub const PUBLISH_TIME: &str = "publish_time";
 /// The message's `header.stamp`, column unit s.
 pub const HEADER_STAMP: &str = "header.stamp";
+/// The time columns every topic has, before its numeric ones.
+pub const TIME_COLUMNS: [&str; 3] = [LOG_TIME, PUBLISH_TIME, HEADER_STAMP];
 
 /// One topic of a bag, as its channel records declare it.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -288,7 +290,7 @@ impl Reading<'_> {
     /// Every message of the topic decoded as `M`, as a table in log-time order.
     fn messages<M: RosMessage>(&self) -> Result<Ros2Table> {
         let all = M::column_names();
-        let available: Vec<String> = [LOG_TIME, PUBLISH_TIME, HEADER_STAMP]
+        let available: Vec<String> = TIME_COLUMNS
             .iter()
             .map(|s| s.to_string())
             .chain(all.iter().cloned())
@@ -297,7 +299,7 @@ impl Reading<'_> {
         for name in self.columns {
             match all.iter().position(|n| n == name) {
                 Some(k) => kept.push(k),
-                None if available[..3].contains(name) => {}
+                None if TIME_COLUMNS.contains(&name.as_str()) => {}
                 None => return Err(missing_column(self.origin, name, &available)),
             }
         }

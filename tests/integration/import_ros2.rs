@@ -386,7 +386,7 @@ fn a_foreign_nav2_bag_reads_its_odometry_and_names_its_unsupported_types() {
         })
         .collect();
     for k in 0..odom.rows() {
-        let norm = (0..4).map(|i| q[i][k] * q[i][k]).sum::<f64>().sqrt();
+        let norm = q.iter().map(|c| c[k] * c[k]).sum::<f64>().sqrt();
         assert!((norm - 1.0).abs() < 1e-9, "row {k}: |q| = {norm}");
     }
     let wz = odom.numbers("twist.twist.angular.z").expect("yaw rate");
