@@ -15,6 +15,7 @@ pub mod clock;
 pub mod csv;
 #[cfg(feature = "dirfile")]
 pub mod dirfile;
+pub mod ros2;
 pub mod spec;
 pub mod table;
 

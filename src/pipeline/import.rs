@@ -6,7 +6,7 @@
 //! written: whole, or not at all. A recording without fixes still makes a log (a
 //! gyro-only recording, for `allan`); `info` says what `reconstruct` would need.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde::Serialize;
 
@@ -122,7 +122,9 @@ pub fn open_source(options: &ImportOptions, spec: &ImportSpec) -> Result<Box<dyn
     match options.format {
         ImportFormat::Csv => Ok(Box::new(CsvSource::new(&options.source, &spec.csv)?)),
         ImportFormat::Dirfile => crate::import::open_dirfile(&options.source),
-        ImportFormat::Ros2 => crate::import::open_ros2(&options.source),
+        ImportFormat::Ros2 => Ok(Box::new(crate::import::ros2::Ros2Source::open(
+            &options.source,
+        )?)),
     }
 }
 
@@ -133,7 +135,10 @@ fn import_record(options: &ImportOptions, described: &str, imported: &Imported) 
     record.insert("source".into(), described.to_string());
     record.insert(
         "spec".into(),
-        options.spec.file_name().map_or_else(String::new, |n| n.to_string_lossy().into()),
+        options
+            .spec
+            .file_name()
+            .map_or_else(String::new, |n| n.to_string_lossy().into()),
     );
     record.insert(
         "notes".into(),
@@ -202,16 +207,19 @@ fn write_log(
                 )?;
                 // /tf for Foxglove's 3D panel, at 10 Hz.
                 if last_tf.is_none_or(|l| at.seconds_since(l) >= 0.1) {
-                    log.write(tf, *at, *at, &FrameTransformMsg::equatorial(*at, "truth", a))?;
+                    log.write(
+                        tf,
+                        *at,
+                        *at,
+                        &FrameTransformMsg::equatorial(*at, "truth", a),
+                    )?;
                     last_tf = Some(*at);
                 }
             }
             t += 1;
         }
         log.write(&mut gyro, *time, *time, &GyroRatesMsg { rate_rad_s: *rate })?;
-        while s < imported.solutions.len()
-            && until.is_none_or(|u| imported.solutions[s].0 < u)
-        {
+        while s < imported.solutions.len() && until.is_none_or(|u| imported.solutions[s].0 < u) {
             let (at, published, msg) = &imported.solutions[s];
             let index = cameras.iter().position(|c| *c == msg.camera).unwrap_or(0);
             log.write(&mut solution_channels[index], *at, *published, msg)?;
@@ -264,7 +272,11 @@ fn summarize(options: &ImportOptions, imported: &Imported) -> ImportSummary {
         format: options.format,
         gyro_topic: topics::gyro(imported.gyro_box).to_string(),
         gyro_samples: gyro.len(),
-        gyro_rate_hz: if median_ns > 0 { 1e9 / median_ns as f64 } else { 0.0 },
+        gyro_rate_hz: if median_ns > 0 {
+            1e9 / median_ns as f64
+        } else {
+            0.0
+        },
         start: first.to_string(),
         end: last.to_string(),
         span_s: last.seconds_since(first),
@@ -297,7 +309,10 @@ fn reconstruct_needs(imported: &Imported) -> Vec<String> {
         .contains_key(&key("white_noise_rad_s_per_sqrt_hz"))
         && !imported.instrument.contains_key(&key("white_noise_rad_s"))
     {
-        needs.push(format!("instrument `{}`", key("white_noise_rad_s_per_sqrt_hz")));
+        needs.push(format!(
+            "instrument `{}`",
+            key("white_noise_rad_s_per_sqrt_hz")
+        ));
     }
     needs
 }
@@ -305,30 +320,4 @@ fn reconstruct_needs(imported: &Imported) -> Vec<String> {
 /// Formats `value` for the summary.
 pub fn rate_text(rate_hz: f64) -> String {
     format_f64((rate_hz * 1000.0).round() / 1000.0)
-}
-
-/// The bag's MCAP file: the path itself, or the one `.mcap` in a bag directory.
-pub fn bag_file(path: &Path) -> Result<PathBuf> {
-    if path.is_file() {
-        return Ok(path.to_path_buf());
-    }
-    let entries = std::fs::read_dir(path).map_err(|e| Error::io(path, e))?;
-    let mut found: Vec<PathBuf> = entries
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .filter(|p| p.extension().is_some_and(|x| x == "mcap"))
-        .collect();
-    found.sort();
-    match found.len() {
-        1 => Ok(found.remove(0)),
-        0 => Err(Error::Import {
-            origin: path.display().to_string(),
-            reason: "a ROS 2 bag directory without an .mcap file (a .db3 bag must be converted \
-                     first: docs/import.md)"
-                .into(),
-        }),
-        n => Err(Error::Import {
-            origin: path.display().to_string(),
-            reason: format!("{n} .mcap files in the bag directory: name the one to import"),
-        }),
-    }
 }

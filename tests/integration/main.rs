@@ -16,6 +16,7 @@ mod import_dirfile;
 mod import_dirfile_absent;
 mod import_foreign;
 mod import_real;
+mod import_ros2;
 mod io_logs;
 mod rates;
 mod realtime;
