@@ -67,7 +67,11 @@ fn print_summary(s: &ImportSummary) {
     println!(
         "  fixes: {}{}",
         s.fixes,
-        if cameras.is_empty() { String::new() } else { format!(" ({})", cameras.join(", ")) }
+        if cameras.is_empty() {
+            String::new()
+        } else {
+            format!(" ({})", cameras.join(", "))
+        }
     );
     println!("  gps: {} positions; truth: {} attitudes", s.gps, s.truth);
     if s.reconstruct_needs.is_empty() {

@@ -129,7 +129,11 @@ fn columns(time: &TimeSpec, attitude: &AttitudeSpec, others: &[&String]) -> Vec<
 }
 
 /// The UTC times of a table's rows, `None` for rows without one.
-fn checked_times(table: &dyn Table, time: &TimeSpec, stream: &str) -> Result<Vec<Option<Timestamp>>> {
+fn checked_times(
+    table: &dyn Table,
+    time: &TimeSpec,
+    stream: &str,
+) -> Result<Vec<Option<Timestamp>>> {
     let times = utc_times(table, time)?;
     if times.iter().all(Option::is_none) {
         return Err(Error::Import {
@@ -365,7 +369,11 @@ fn position_at(gps: &[(Timestamp, f64, f64, f64)], t: Timestamp) -> Option<Obser
     let (lat, lon, alt) = match (after.checked_sub(1).map(|i| gps[i]), gps.get(after)) {
         (Some(a), Some(b)) if b.0 > a.0 => {
             let f = t.seconds_since(a.0) / b.0.seconds_since(a.0);
-            (a.1 + f * (b.1 - a.1), a.2 + f * (b.2 - a.2), a.3 + f * (b.3 - a.3))
+            (
+                a.1 + f * (b.1 - a.1),
+                a.2 + f * (b.2 - a.2),
+                a.3 + f * (b.3 - a.3),
+            )
         }
         (Some(a), _) => (a.1, a.2, a.3),
         (None, Some(b)) => (b.1, b.2, b.3),
@@ -411,7 +419,11 @@ pub fn camera_from_imu(mount: &MountSpec, origin: &str) -> Result<Rotation3<f64>
             for (row, text) in rows.iter_mut().zip(axes) {
                 *row = signed_axis(text, "gyro `to_camera` axis", origin)?;
             }
-            let m = Matrix3::from_rows(&[rows[0].transpose(), rows[1].transpose(), rows[2].transpose()]);
+            let m = Matrix3::from_rows(&[
+                rows[0].transpose(),
+                rows[1].transpose(),
+                rows[2].transpose(),
+            ]);
             let det = m.determinant();
             if (det - 1.0).abs() > 1e-9 {
                 return Err(spec_error(
@@ -439,7 +451,9 @@ fn body_from_camera(boresight: &str, image_up: &str, origin: &str) -> Result<Rot
         ));
     }
     let x = y.cross(&z);
-    Ok(Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[x, y, z])))
+    Ok(Rotation3::from_matrix_unchecked(Matrix3::from_columns(&[
+        x, y, z,
+    ])))
 }
 
 /// East-north-up from north-east-down.
@@ -536,7 +550,12 @@ fn read_fixes(
     let stream = format!("fixes (camera {})", fixes.camera);
     let time = stream_time(spec, fixes.time(), &stream, &origin)?;
     let sigma = &fixes.sigma;
-    let stated = match (sigma.sky_arcsec, sigma.roll_arcsec, &sigma.columns, sigma.unit) {
+    let stated = match (
+        sigma.sky_arcsec,
+        sigma.roll_arcsec,
+        &sigma.columns,
+        sigma.unit,
+    ) {
         (Some(sky), Some(roll), None, None) => {
             if !(sky > 0.0 && roll > 0.0 && sky.is_finite() && roll.is_finite()) {
                 return Err(spec_error(&origin, format!("{stream}: σ's must be > 0")));
@@ -555,7 +574,10 @@ fn read_fixes(
         }
     };
     let sigma_cols: Vec<&String> = sigma.columns.iter().flatten().collect();
-    let table = source.table(fixes.locator(), &columns(time, &fixes.attitude, &sigma_cols))?;
+    let table = source.table(
+        fixes.locator(),
+        &columns(time, &fixes.attitude, &sigma_cols),
+    )?;
     let times = checked_times(table.as_ref(), time, &stream)?;
     let attitudes = read_attitudes(table.as_ref(), &fixes.attitude, &times, gps)?;
     let sigmas = match &sigma.columns {
@@ -578,7 +600,10 @@ fn read_fixes(
                 });
             }
         };
-        if [s_ra, s_dec, s_roll].iter().any(|s| !(*s > 0.0 && s.is_finite())) {
+        if [s_ra, s_dec, s_roll]
+            .iter()
+            .any(|s| !(*s > 0.0 && s.is_finite()))
+        {
             return Err(Error::Import {
                 origin: table.origin(),
                 reason: format!("row {}: {stream}: σ's must be > 0", row + 1),
@@ -605,11 +630,16 @@ fn read_fixes(
     let mut timed = timed_rows(table.as_ref(), &times, per_row, &stream)?;
     let dropped = dedup_by_time(&mut timed, &stream, &table.origin(), |a, b| a == b)?;
     if dropped > 0 {
-        notes.push(format!("{stream}: {dropped} rows repeated exactly, used once"));
+        notes.push(format!(
+            "{stream}: {dropped} rows repeated exactly, used once"
+        ));
     }
     if let Some(every_s) = fixes.every_s {
         if !(every_s > 0.0 && every_s.is_finite()) {
-            return Err(spec_error(&origin, format!("{stream}: `every_s` must be > 0")));
+            return Err(spec_error(
+                &origin,
+                format!("{stream}: `every_s` must be > 0"),
+            ));
         }
         let before = timed.len();
         timed = one_every(timed, every_s);
@@ -620,13 +650,19 @@ fn read_fixes(
     }
     let latency_s = fixes.latency_s.unwrap_or(0.0);
     if !(latency_s >= 0.0 && latency_s.is_finite()) {
-        return Err(spec_error(&origin, format!("{stream}: `latency_s` must be ≥ 0")));
+        return Err(spec_error(
+            &origin,
+            format!("{stream}: `latency_s` must be ≥ 0"),
+        ));
     }
     timed
         .into_iter()
         .map(|(t, msg)| {
             let published = t.offset_by_s(latency_s).ok_or_else(|| {
-                spec_error(&origin, format!("{stream}: `latency_s` {latency_s} overflows time"))
+                spec_error(
+                    &origin,
+                    format!("{stream}: `latency_s` {latency_s} overflows time"),
+                )
             })?;
             Ok((t, published, msg))
         })
@@ -654,7 +690,9 @@ fn one_every<T>(rows: Vec<(Timestamp, T)>, every_s: f64) -> Vec<(Timestamp, T)> 
 fn instrument_record(spec: &ImportSpec, gyro_box: GyroBoxId, origin: &str) -> Result<Record> {
     let mut record = Record::new();
     for (key, value) in &spec.instrument {
-        if !(key.starts_with("gyro_box.") || key.starts_with("star_camera.") || key.starts_with("coarse."))
+        if !(key.starts_with("gyro_box.")
+            || key.starts_with("star_camera.")
+            || key.starts_with("coarse."))
         {
             return Err(spec_error(
                 origin,
@@ -671,9 +709,13 @@ fn instrument_record(spec: &ImportSpec, gyro_box: GyroBoxId, origin: &str) -> Re
                 .ok_or_else(|| spec_error(origin, format!("instrument `{key}`: not a number")))?,
             serde_json::Value::String(s) => s.clone(),
             serde_json::Value::Array(items) => {
-                let numbers: Option<Vec<f64>> = items.iter().map(serde_json::Value::as_f64).collect();
+                let numbers: Option<Vec<f64>> =
+                    items.iter().map(serde_json::Value::as_f64).collect();
                 format_array(&numbers.ok_or_else(|| {
-                    spec_error(origin, format!("instrument `{key}`: an array of numbers only"))
+                    spec_error(
+                        origin,
+                        format!("instrument `{key}`: an array of numbers only"),
+                    )
                 })?)
             }
             other => {
@@ -689,7 +731,9 @@ fn instrument_record(spec: &ImportSpec, gyro_box: GyroBoxId, origin: &str) -> Re
     if record.contains_key(&rotation_key) {
         return Err(spec_error(
             origin,
-            format!("instrument `{rotation_key}`: the mount is the gyro's `to_camera`; give it once"),
+            format!(
+                "instrument `{rotation_key}`: the mount is the gyro's `to_camera`; give it once"
+            ),
         ));
     }
     let r = camera_from_imu(&spec.gyro.to_camera, origin)?;

@@ -130,10 +130,13 @@ impl CsvTable {
         };
         let mut index = Vec::with_capacity(wanted.len());
         for name in wanted {
-            let at = header.iter().position(|h| h == name).ok_or_else(|| Error::Import {
-                origin: origin.clone(),
-                reason: format!("no column `{name}`; the columns are {}", quoted(&header)),
-            })?;
+            let at = header
+                .iter()
+                .position(|h| h == name)
+                .ok_or_else(|| Error::Import {
+                    origin: origin.clone(),
+                    reason: format!("no column `{name}`; the columns are {}", quoted(&header)),
+                })?;
             index.push(at);
         }
         let mut cells: Vec<Vec<Box<str>>> = vec![Vec::new(); wanted.len()];
@@ -169,7 +172,10 @@ impl CsvTable {
             .position(|n| n == name)
             .ok_or_else(|| Error::Import {
                 origin: self.origin.clone(),
-                reason: format!("column `{name}` was not read (read: {})", quoted(&self.names)),
+                reason: format!(
+                    "column `{name}` was not read (read: {})",
+                    quoted(&self.names)
+                ),
             })?;
         Ok(&self.cells[at])
     }

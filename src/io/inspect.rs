@@ -242,7 +242,10 @@ pub fn inspect(log: &LogFile) -> Result<LogInfo> {
 /// What `reconstruct` needs that a flight log lacks: gyro rates, star-camera solutions,
 /// and the `instrument` keys it has no default for (docs/channels.md). `None` when the
 /// log holds no input channel at all (a reconstruction, an evaluation, a foreign file).
-pub fn reconstruct_needs(channels: &[ChannelInfo], metadata: &[MetadataInfo]) -> Option<Vec<String>> {
+pub fn reconstruct_needs(
+    channels: &[ChannelInfo],
+    metadata: &[MetadataInfo],
+) -> Option<Vec<String>> {
     let count = |topic: &str| {
         channels
             .iter()
@@ -279,9 +282,13 @@ pub fn reconstruct_needs(channels: &[ChannelInfo], metadata: &[MetadataInfo]) ->
     }
     let instrument = metadata.iter().find(|m| m.name == "instrument");
     for b in boxes.iter().copied().take(1) {
-        let has = |q: &str| instrument.is_some_and(|m| m.record.contains_key(&format!("gyro_box.{b}.{q}")));
+        let has = |q: &str| {
+            instrument.is_some_and(|m| m.record.contains_key(&format!("gyro_box.{b}.{q}")))
+        };
         if !has("readout_lag_s") {
-            needs.push(format!("instrument `gyro_box.{b}.readout_lag_s` (or --config)"));
+            needs.push(format!(
+                "instrument `gyro_box.{b}.readout_lag_s` (or --config)"
+            ));
         }
         if !has("white_noise_rad_s_per_sqrt_hz") && !has("white_noise_rad_s") {
             needs.push(format!(
