@@ -13,7 +13,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use gyrostar::io::LogFile;
-use gyrostar::io::messages::{AttitudeEstimateMsg, ResidualMsg};
+use gyrostar::io::messages::{AttitudeEstimateMsg, ResidualMsg, WireMessage};
+use gyrostar::model::time::Timestamp;
 use gyrostar::io::topics;
 
 use crate::common::{appendix_a_arcsec, run_ok, simulate, temp_dir, throw_stats};
@@ -35,7 +36,9 @@ pub fn python() -> PathBuf {
 
 /// Runs a script of `tools/` with `python`, insisting that it succeeds.
 pub fn run_tool(python: &Path, script: &str, args: &[&str]) {
-    let tool = Path::new(env!("CARGO_MANIFEST_DIR")).join("tools").join(script);
+    let tool = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tools")
+        .join(script);
     let output = Command::new(python)
         .arg(&tool)
         .args(args)
@@ -67,10 +70,28 @@ fn pandas_csv_of_a_known_motion_at_200_hz_reconstructs_near_appendix_a() {
     run_tool(
         &python,
         "known_motion.py",
-        &[s(&csv), "--spec", s(&spec), "--duration-s", "7200", "--rate-hz", "200", "--seed", "1"],
+        &[
+            s(&csv),
+            "--spec",
+            s(&spec),
+            "--duration-s",
+            "7200",
+            "--rate-hz",
+            "200",
+            "--seed",
+            "1",
+        ],
     );
     let flight = dir.path().join("flight.mcap");
-    run_ok(&["import", "csv", s(&csv), "--spec", s(&spec), "-o", s(&flight)]);
+    run_ok(&[
+        "import",
+        "csv",
+        s(&csv),
+        "--spec",
+        s(&spec),
+        "-o",
+        s(&flight),
+    ]);
     let recon = dir.path().join("recon.mcap");
     run_ok(&["reconstruct", s(&flight), "-o", s(&recon)]);
 
@@ -91,13 +112,23 @@ fn pandas_csv_of_a_known_motion_at_200_hz_reconstructs_near_appendix_a() {
 
     // `evaluate` reads the same from the logs.
     let report = dir.path().join("report.json");
-    run_ok(&["evaluate", s(&recon), "--truth", s(&flight), "--json", s(&report)]);
+    run_ok(&[
+        "evaluate",
+        s(&recon),
+        "--truth",
+        s(&flight),
+        "--json",
+        s(&report),
+    ]);
     let report: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report).expect("read")).expect("json");
     let parent = report["parent_difference"]["rms_arcsec"]
         .as_f64()
         .expect("parent difference");
-    assert!((parent / theory - 1.0).abs() < 0.1, "evaluate: {parent:.2}″");
+    assert!(
+        (parent / theory - 1.0).abs() < 0.1,
+        "evaluate: {parent:.2}″"
+    );
 }
 
 /// The decoded reconstruction topics of two logs are equal, value for value.
@@ -152,8 +183,103 @@ fn simulated_flight_exported_to_csv_and_imported_reconstructs_equal() {
         "-o",
         s(&imported),
     ]);
-    let (direct, again) = (dir.path().join("direct.mcap"), dir.path().join("again.mcap"));
-    run_ok(&["reconstruct", s(&flight), "--camera", "both", "-o", s(&direct)]);
-    run_ok(&["reconstruct", s(&imported), "--camera", "both", "-o", s(&again)]);
+    let (direct, again) = (
+        dir.path().join("direct.mcap"),
+        dir.path().join("again.mcap"),
+    );
+    run_ok(&[
+        "reconstruct",
+        s(&flight),
+        "--camera",
+        "both",
+        "-o",
+        s(&direct),
+    ]);
+    run_ok(&[
+        "reconstruct",
+        s(&imported),
+        "--camera",
+        "both",
+        "-o",
+        s(&again),
+    ]);
     assert_same_reconstruction(&direct, &again);
+}
+
+/// Every message of `topic` decoded as `M`, with its log time.
+fn decoded<M: WireMessage>(log: &Path, topic: &str) -> Vec<(Timestamp, M)> {
+    let log = LogFile::open(log).expect("open");
+    log.read_topic::<M>(topic, None)
+        .expect("read")
+        .into_iter()
+        .map(|m| (m.log_time, m.message))
+        .collect()
+}
+
+/// The same 10 min of the known motion at 200 Hz as a pandas CSV, as a dirfile written
+/// from it by GetData (pygetdata, `tools/write_dirfile.py`) and as a ROS 2 bag written
+/// from it by rosbags (`tools/write_ros2_bag.py`, header stamps exact) imports to the
+/// same decoded gyro rates and fixes, time for time and bit for bit; the dirfile's truth
+/// too (the bag has none).
+#[cfg(feature = "dirfile")]
+#[test]
+#[ignore = "acceptance: needs pandas and rosbags (tools/.venv), pygetdata (Debian), --features dirfile; 10 min at 200 Hz, ~20 s"]
+fn a_dirfile_and_a_ros2_bag_of_the_known_motion_import_to_the_csvs_values() {
+    use gyrostar::io::messages::{AttitudeMsg, GyroRatesMsg, StarCameraSolutionMsg};
+
+    let python = python();
+    let dir = temp_dir();
+    let (csv, spec) = (dir.path().join("motion.csv"), dir.path().join("spec.json"));
+    run_tool(
+        &python,
+        "known_motion.py",
+        &[s(&csv), "--spec", s(&spec), "--duration-s", "600", "--rate-hz", "200", "--seed", "2"],
+    );
+    let dirfile = dir.path().join("motion.dirfile");
+    run_tool(Path::new("/usr/bin/python3"), "write_dirfile.py", &[s(&csv), s(&dirfile)]);
+    let bag = dir.path().join("motion_bag");
+    let bag_args = [s(&csv), s(&bag), "--time", "t", "--rates", "gx", "gy", "gz"];
+    let fix_args = ["--fix", "qx", "qy", "qz", "qw"];
+    run_tool(&python, "write_ros2_bag.py", &[&bag_args[..], &fix_args[..]].concat());
+
+    // The bag's spec: the same, with topics, ROS field paths and the header stamp.
+    let text = std::fs::read_to_string(&spec).expect("spec");
+    let mut ros: serde_json::Value = serde_json::from_str(&text).expect("json");
+    let epoch = ros["time"]["epoch"].clone();
+    ros["time"] = serde_json::json!({"column": "header.stamp", "unit": "s", "epoch": epoch});
+    ros["gyro"]["topic"] = "/imu".into();
+    ros["gyro"]["columns"] =
+        serde_json::json!(["angular_velocity.x", "angular_velocity.y", "angular_velocity.z"]);
+    ros["fixes"][0]["topic"] = "/attitude".into();
+    ros["fixes"][0]["attitude"]["quaternion"]["columns"] =
+        serde_json::json!(["quaternion.x", "quaternion.y", "quaternion.z", "quaternion.w"]);
+    ros.as_object_mut().expect("object").remove("truth");
+    let ros_spec = dir.path().join("ros2-spec.json");
+    std::fs::write(&ros_spec, ros.to_string()).expect("write spec");
+
+    let logs: Vec<PathBuf> = ["csv", "dirfile", "ros2"]
+        .iter()
+        .map(|format| dir.path().join(format!("{format}.mcap")))
+        .collect();
+    run_ok(&["import", "csv", s(&csv), "--spec", s(&spec), "-o", s(&logs[0])]);
+    run_ok(&["import", "dirfile", s(&dirfile), "--spec", s(&spec), "-o", s(&logs[1])]);
+    run_ok(&["import", "ros2", s(&bag), "--spec", s(&ros_spec), "-o", s(&logs[2])]);
+
+    let gyro: Vec<Vec<(Timestamp, GyroRatesMsg)>> =
+        logs.iter().map(|l| decoded(l, topics::GYRO_A)).collect();
+    assert_eq!(gyro[0].len(), 120_000, "600 s at 200 Hz");
+    let fix_topic = topics::star_camera_solution(0);
+    let fixes: Vec<Vec<(Timestamp, StarCameraSolutionMsg)>> =
+        logs.iter().map(|l| decoded(l, &fix_topic)).collect();
+    assert_eq!(fixes[0].len(), 15, "a fix every 40 s");
+    for (k, format) in ["dirfile", "ros2"].iter().enumerate() {
+        assert!(gyro[0] == gyro[k + 1], "{format}: gyro rates differ from the CSV's");
+        assert!(fixes[0] == fixes[k + 1], "{format}: fixes differ from the CSV's");
+    }
+    let truth: Vec<Vec<(Timestamp, AttitudeMsg)>> = logs[..2]
+        .iter()
+        .map(|l| decoded(l, topics::TRUTH_ATTITUDE))
+        .collect();
+    assert_eq!(truth[0].len(), 120_000);
+    assert!(truth[0] == truth[1], "dirfile: truth differs from the CSV's");
 }
