@@ -101,7 +101,9 @@ def write(args):
     rng = np.random.default_rng(args.seed)
     n = int(round(args.duration_s * args.rate_hz))
     dt_s = 1.0 / args.rate_hz
-    t_s = np.arange(n + 1) * dt_s
+    # k / rate, the correctly rounded double of each decimal time, whose shortest text
+    # (what pandas writes) is that decimal: 0.175, never 0.17500000000000002.
+    t_s = np.arange(n + 1) / args.rate_hz
     a = motion(t_s)
     omega_camera = log_so3(np.transpose(a[:-1], (0, 2, 1)) @ a[1:]) / dt_s
     camera_from_imu = (rot("z", math.radians(MOUNT_DEG[2])) @ rot("y", math.radians(MOUNT_DEG[1]))
