@@ -89,37 +89,48 @@ impl Delimiter {
     }
 }
 
+/// One column's cells as text, in one buffer: row `r` is `text[ends[r - 1]..ends[r]]`
+/// (a cell per `Box<str>` would cost a heap block per cell: ~1 GB for 12 columns of
+/// 1.4 M rows).
+#[derive(Default)]
+struct TextColumn {
+    text: String,
+    ends: Vec<usize>,
+}
+
+impl TextColumn {
+    fn push(&mut self, cell: &str) {
+        self.text.push_str(cell);
+        self.ends.push(self.text.len());
+    }
+
+    fn cells(&self) -> impl Iterator<Item = &str> {
+        let starts = std::iter::once(0).chain(self.ends.iter().copied());
+        starts.zip(&self.ends).map(|(a, &b)| &self.text[a..b])
+    }
+}
+
 /// The columns a stream asked for, as text, one entry per data row.
 pub struct CsvTable {
     origin: String,
     names: Vec<String>,
-    /// `cells[c][r]`: column `c` (of `names`) at row `r`.
-    cells: Vec<Vec<Box<str>>>,
+    /// `cells[c]`: column `c` (of `names`).
+    cells: Vec<TextColumn>,
     /// The file's line number of each row, for errors.
     lines: Vec<u64>,
 }
 
 impl CsvTable {
-    /// Reads the `wanted` columns of `path`.
+    /// Reads the `wanted` columns of `path`, a row at a time: only those columns' text
+    /// is kept.
     pub fn read(path: &Path, layout: &CsvLayout, wanted: &[String]) -> Result<Self> {
         let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+        let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
         let delimiter = Delimiter::parse(&layout.delimiter, &origin)?;
         let comment = layout.comment.as_deref().map(|c| c.as_bytes()[0]);
-        let rows = split_rows(&text, delimiter, comment, &origin)?;
-        let mut rows = rows.into_iter();
-        let header: Vec<String> = match (layout.header, &layout.names) {
-            (true, names) => {
-                let (_, first) = rows.next().ok_or_else(|| Error::Import {
-                    origin: origin.clone(),
-                    reason: "the file has no header line (and no rows)".into(),
-                })?;
-                match names {
-                    Some(names) => names.clone(),
-                    None => first.into_iter().map(|c| c.trim().to_string()).collect(),
-                }
-            }
-            (false, Some(names)) => names.clone(),
+        let mut header: Option<Vec<String>> = match (layout.header, &layout.names) {
+            (_, Some(names)) => Some(names.clone()),
+            (true, None) => None,
             (false, None) => {
                 return Err(Error::Import {
                     origin,
@@ -128,34 +139,64 @@ impl CsvTable {
                 });
             }
         };
-        let mut index = Vec::with_capacity(wanted.len());
-        for name in wanted {
-            let at = header
-                .iter()
-                .position(|h| h == name)
-                .ok_or_else(|| Error::Import {
-                    origin: origin.clone(),
-                    reason: format!("no column `{name}`; the columns are {}", quoted(&header)),
-                })?;
-            index.push(at);
-        }
-        let mut cells: Vec<Vec<Box<str>>> = vec![Vec::new(); wanted.len()];
+        // The header line still to skip (when `names` replace it).
+        let mut skip_header = layout.header;
+        let mut index: Vec<usize> = Vec::new();
+        let mut cells: Vec<TextColumn> = Vec::new();
         let mut lines = Vec::new();
-        for (line, row) in rows {
-            if row.len() != header.len() {
+        let find_columns = |header: &[String]| -> Result<Vec<usize>> {
+            wanted
+                .iter()
+                .map(|name| {
+                    header
+                        .iter()
+                        .position(|h| h == name)
+                        .ok_or_else(|| Error::Import {
+                            origin: origin.clone(),
+                            reason: format!(
+                                "no column `{name}`; the columns are {}",
+                                quoted(header)
+                            ),
+                        })
+                })
+                .collect()
+        };
+        if let Some(names) = &header {
+            index = find_columns(names)?;
+            cells = (0..wanted.len()).map(|_| TextColumn::default()).collect();
+        }
+        for_each_row(file, path, delimiter, comment, |line, row| {
+            if skip_header {
+                skip_header = false;
+                if header.is_none() {
+                    let names: Vec<String> = row.iter().map(|c| c.trim().to_string()).collect();
+                    index = find_columns(&names)?;
+                    cells = (0..wanted.len()).map(|_| TextColumn::default()).collect();
+                    header = Some(names);
+                }
+                return Ok(());
+            }
+            let width = header.as_ref().map_or(0, Vec::len);
+            if row.len() != width {
                 return Err(Error::Import {
                     origin: origin.clone(),
                     reason: format!(
-                        "line {line}: {} fields where the header has {}",
-                        row.len(),
-                        header.len()
+                        "line {line}: {} fields where the header has {width}",
+                        row.len()
                     ),
                 });
             }
             for (column, &at) in cells.iter_mut().zip(&index) {
-                column.push(row[at].trim().into());
+                column.push(row[at].trim());
             }
             lines.push(line);
+            Ok(())
+        })?;
+        if header.is_none() {
+            return Err(Error::Import {
+                origin,
+                reason: "the file has no header line (and no rows)".into(),
+            });
         }
         Ok(CsvTable {
             origin,
@@ -165,7 +206,7 @@ impl CsvTable {
         })
     }
 
-    fn column(&self, name: &str) -> Result<&[Box<str>]> {
+    fn column(&self, name: &str) -> Result<&TextColumn> {
         let at = self
             .names
             .iter()
@@ -206,7 +247,7 @@ impl Table for CsvTable {
 
     fn numbers(&self, name: &str) -> Result<Vec<f64>> {
         self.column(name)?
-            .iter()
+            .cells()
             .enumerate()
             .map(|(row, text)| {
                 if is_empty(text) {
@@ -221,7 +262,7 @@ impl Table for CsvTable {
 
     fn times_ns(&self, name: &str, unit: TimeUnit) -> Result<Vec<Option<i128>>> {
         self.column(name)?
-            .iter()
+            .cells()
             .enumerate()
             .map(|(row, text)| {
                 if is_empty(text) {
@@ -248,49 +289,55 @@ fn quoted(names: &[String]) -> String {
         .join(", ")
 }
 
-/// The data rows of `text` with their line numbers (1-based), comment and blank lines
-/// left out.
-fn split_rows(
-    text: &str,
+/// Calls `row` with each data row of `file` and its line number (1-based), comment and
+/// blank lines left out, reading as it goes.
+fn for_each_row(
+    file: std::fs::File,
+    path: &Path,
     delimiter: Delimiter,
     comment: Option<u8>,
-    origin: &str,
-) -> Result<Vec<(u64, Vec<String>)>> {
+    mut row: impl FnMut(u64, &[&str]) -> Result<()>,
+) -> Result<()> {
+    let origin = path.display().to_string();
     match delimiter {
-        Delimiter::Whitespace => Ok(text
-            .lines()
-            .enumerate()
-            .filter(|(_, l)| {
-                let t = l.trim_start();
-                !t.is_empty() && comment.is_none_or(|c| !t.as_bytes().starts_with(&[c]))
-            })
-            .map(|(i, l)| {
-                (
-                    i as u64 + 1,
-                    l.split_whitespace().map(str::to_string).collect(),
-                )
-            })
-            .collect()),
+        Delimiter::Whitespace => {
+            use std::io::BufRead;
+            let reader = std::io::BufReader::with_capacity(1 << 20, file);
+            for (i, line) in reader.lines().enumerate() {
+                let line = line.map_err(|e| Error::io(path, e))?;
+                let t = line.trim_start();
+                if t.is_empty() || comment.is_some_and(|c| t.as_bytes().starts_with(&[c])) {
+                    continue;
+                }
+                let fields: Vec<&str> = line.split_whitespace().collect();
+                row(i as u64 + 1, &fields)?;
+            }
+            Ok(())
+        }
         Delimiter::Byte(byte) => {
             let mut reader = ::csv::ReaderBuilder::new()
                 .delimiter(byte)
                 .comment(comment)
                 .has_headers(false)
                 .flexible(true)
-                .from_reader(text.as_bytes());
-            let mut rows = Vec::new();
-            for record in reader.records() {
-                let record = record.map_err(|e| Error::Import {
-                    origin: origin.to_string(),
+                .buffer_capacity(1 << 20)
+                .from_reader(file);
+            let mut record = ::csv::StringRecord::new();
+            loop {
+                let more = reader.read_record(&mut record).map_err(|e| Error::Import {
+                    origin: origin.clone(),
                     reason: format!("not CSV: {e}"),
                 })?;
+                if !more {
+                    return Ok(());
+                }
                 let line = record.position().map_or(0, |p| p.line());
                 if record.len() == 1 && record[0].trim().is_empty() {
                     continue;
                 }
-                rows.push((line, record.iter().map(str::to_string).collect()));
+                let fields: Vec<&str> = record.iter().collect();
+                row(line, &fields)?;
             }
-            Ok(rows)
         }
     }
 }

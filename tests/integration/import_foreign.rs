@@ -14,8 +14,8 @@ use std::process::Command;
 
 use gyrostar::io::LogFile;
 use gyrostar::io::messages::{AttitudeEstimateMsg, ResidualMsg, WireMessage};
-use gyrostar::model::time::Timestamp;
 use gyrostar::io::topics;
+use gyrostar::model::time::Timestamp;
 
 use crate::common::{appendix_a_arcsec, run_ok, simulate, temp_dir, throw_stats};
 
@@ -233,14 +233,32 @@ fn a_dirfile_and_a_ros2_bag_of_the_known_motion_import_to_the_csvs_values() {
     run_tool(
         &python,
         "known_motion.py",
-        &[s(&csv), "--spec", s(&spec), "--duration-s", "600", "--rate-hz", "200", "--seed", "2"],
+        &[
+            s(&csv),
+            "--spec",
+            s(&spec),
+            "--duration-s",
+            "600",
+            "--rate-hz",
+            "200",
+            "--seed",
+            "2",
+        ],
     );
     let dirfile = dir.path().join("motion.dirfile");
-    run_tool(Path::new("/usr/bin/python3"), "write_dirfile.py", &[s(&csv), s(&dirfile)]);
+    run_tool(
+        Path::new("/usr/bin/python3"),
+        "write_dirfile.py",
+        &[s(&csv), s(&dirfile)],
+    );
     let bag = dir.path().join("motion_bag");
     let bag_args = [s(&csv), s(&bag), "--time", "t", "--rates", "gx", "gy", "gz"];
     let fix_args = ["--fix", "qx", "qy", "qz", "qw"];
-    run_tool(&python, "write_ros2_bag.py", &[&bag_args[..], &fix_args[..]].concat());
+    run_tool(
+        &python,
+        "write_ros2_bag.py",
+        &[&bag_args[..], &fix_args[..]].concat(),
+    );
 
     // The bag's spec: the same, with topics, ROS field paths and the header stamp.
     let text = std::fs::read_to_string(&spec).expect("spec");
@@ -248,11 +266,18 @@ fn a_dirfile_and_a_ros2_bag_of_the_known_motion_import_to_the_csvs_values() {
     let epoch = ros["time"]["epoch"].clone();
     ros["time"] = serde_json::json!({"column": "header.stamp", "unit": "s", "epoch": epoch});
     ros["gyro"]["topic"] = "/imu".into();
-    ros["gyro"]["columns"] =
-        serde_json::json!(["angular_velocity.x", "angular_velocity.y", "angular_velocity.z"]);
+    ros["gyro"]["columns"] = serde_json::json!([
+        "angular_velocity.x",
+        "angular_velocity.y",
+        "angular_velocity.z"
+    ]);
     ros["fixes"][0]["topic"] = "/attitude".into();
-    ros["fixes"][0]["attitude"]["quaternion"]["columns"] =
-        serde_json::json!(["quaternion.x", "quaternion.y", "quaternion.z", "quaternion.w"]);
+    ros["fixes"][0]["attitude"]["quaternion"]["columns"] = serde_json::json!([
+        "quaternion.x",
+        "quaternion.y",
+        "quaternion.z",
+        "quaternion.w"
+    ]);
     ros.as_object_mut().expect("object").remove("truth");
     let ros_spec = dir.path().join("ros2-spec.json");
     std::fs::write(&ros_spec, ros.to_string()).expect("write spec");
@@ -261,9 +286,33 @@ fn a_dirfile_and_a_ros2_bag_of_the_known_motion_import_to_the_csvs_values() {
         .iter()
         .map(|format| dir.path().join(format!("{format}.mcap")))
         .collect();
-    run_ok(&["import", "csv", s(&csv), "--spec", s(&spec), "-o", s(&logs[0])]);
-    run_ok(&["import", "dirfile", s(&dirfile), "--spec", s(&spec), "-o", s(&logs[1])]);
-    run_ok(&["import", "ros2", s(&bag), "--spec", s(&ros_spec), "-o", s(&logs[2])]);
+    run_ok(&[
+        "import",
+        "csv",
+        s(&csv),
+        "--spec",
+        s(&spec),
+        "-o",
+        s(&logs[0]),
+    ]);
+    run_ok(&[
+        "import",
+        "dirfile",
+        s(&dirfile),
+        "--spec",
+        s(&spec),
+        "-o",
+        s(&logs[1]),
+    ]);
+    run_ok(&[
+        "import",
+        "ros2",
+        s(&bag),
+        "--spec",
+        s(&ros_spec),
+        "-o",
+        s(&logs[2]),
+    ]);
 
     let gyro: Vec<Vec<(Timestamp, GyroRatesMsg)>> =
         logs.iter().map(|l| decoded(l, topics::GYRO_A)).collect();
@@ -273,13 +322,22 @@ fn a_dirfile_and_a_ros2_bag_of_the_known_motion_import_to_the_csvs_values() {
         logs.iter().map(|l| decoded(l, &fix_topic)).collect();
     assert_eq!(fixes[0].len(), 15, "a fix every 40 s");
     for (k, format) in ["dirfile", "ros2"].iter().enumerate() {
-        assert!(gyro[0] == gyro[k + 1], "{format}: gyro rates differ from the CSV's");
-        assert!(fixes[0] == fixes[k + 1], "{format}: fixes differ from the CSV's");
+        assert!(
+            gyro[0] == gyro[k + 1],
+            "{format}: gyro rates differ from the CSV's"
+        );
+        assert!(
+            fixes[0] == fixes[k + 1],
+            "{format}: fixes differ from the CSV's"
+        );
     }
     let truth: Vec<Vec<(Timestamp, AttitudeMsg)>> = logs[..2]
         .iter()
         .map(|l| decoded(l, topics::TRUTH_ATTITUDE))
         .collect();
     assert_eq!(truth[0].len(), 120_000);
-    assert!(truth[0] == truth[1], "dirfile: truth differs from the CSV's");
+    assert!(
+        truth[0] == truth[1],
+        "dirfile: truth differs from the CSV's"
+    );
 }
