@@ -13,9 +13,8 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use gyrostar::io::LogFile;
-use gyrostar::io::messages::{AttitudeEstimateMsg, ResidualMsg, WireMessage};
+use gyrostar::io::messages::{AttitudeEstimateMsg, ResidualMsg};
 use gyrostar::io::topics;
-use gyrostar::model::time::Timestamp;
 
 use crate::common::{appendix_a_arcsec, run_ok, simulate, temp_dir, throw_stats};
 
@@ -207,7 +206,11 @@ fn simulated_flight_exported_to_csv_and_imported_reconstructs_equal() {
 }
 
 /// Every message of `topic` decoded as `M`, with its log time.
-fn decoded<M: WireMessage>(log: &Path, topic: &str) -> Vec<(Timestamp, M)> {
+#[cfg(feature = "dirfile")]
+fn decoded<M: gyrostar::io::messages::WireMessage>(
+    log: &Path,
+    topic: &str,
+) -> Vec<(gyrostar::model::time::Timestamp, M)> {
     let log = LogFile::open(log).expect("open");
     log.read_topic::<M>(topic, None)
         .expect("read")
@@ -226,6 +229,7 @@ fn decoded<M: WireMessage>(log: &Path, topic: &str) -> Vec<(Timestamp, M)> {
 #[ignore = "acceptance: needs pandas and rosbags (tools/.venv), pygetdata (Debian), --features dirfile; 10 min at 200 Hz, ~20 s"]
 fn a_dirfile_and_a_ros2_bag_of_the_known_motion_import_to_the_csvs_values() {
     use gyrostar::io::messages::{AttitudeMsg, GyroRatesMsg, StarCameraSolutionMsg};
+    use gyrostar::model::time::Timestamp;
 
     let python = python();
     let dir = temp_dir();

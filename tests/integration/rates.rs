@@ -487,8 +487,7 @@ fn conflicting_white_noise_keys_are_refused_naming_both() {
     let opened = Flight::open(&agreeing.path).expect("open");
     let err =
         gyrostar::pipeline::resolve_box(opened.path(), opened.instrument(), &config, GyroBoxId::A)
-            .err()
-            .expect("refused")
+            .expect_err("refused")
             .to_string();
     assert!(
         err.contains("white_noise_rad_s_per_sqrt_hz") && err.contains("white_noise_rad_s`"),
