@@ -239,6 +239,21 @@ pub fn inspect(log: &LogFile) -> Result<LogInfo> {
     })
 }
 
+/// The `instrument` keys of gyro box `gyro_box` (`A`, `B`) that `reconstruct` has no
+/// default for and `record` lacks: the readout lag, and the white noise (the density, or
+/// the old per-sample key).
+pub fn missing_instrument_keys(record: Option<&Record>, gyro_box: &str) -> Vec<String> {
+    let has = |q: &str| record.is_some_and(|r| r.contains_key(&format!("gyro_box.{gyro_box}.{q}")));
+    let mut missing = Vec::new();
+    if !has("readout_lag_s") {
+        missing.push(format!("gyro_box.{gyro_box}.readout_lag_s"));
+    }
+    if !has("white_noise_rad_s_per_sqrt_hz") && !has("white_noise_rad_s") {
+        missing.push(format!("gyro_box.{gyro_box}.white_noise_rad_s_per_sqrt_hz"));
+    }
+    missing
+}
+
 /// What `reconstruct` needs that a flight log lacks: gyro rates, star-camera solutions,
 /// and the `instrument` keys it has no default for (docs/channels.md). `None` when the
 /// log holds no input channel at all (a reconstruction, an evaluation, a foreign file).
@@ -280,21 +295,17 @@ pub fn reconstruct_needs(
                 .to_string(),
         );
     }
-    let instrument = metadata.iter().find(|m| m.name == "instrument");
+    let instrument = metadata
+        .iter()
+        .find(|m| m.name == "instrument")
+        .map(|m| &m.record);
     for b in boxes.iter().copied().take(1) {
-        let has = |q: &str| {
-            instrument.is_some_and(|m| m.record.contains_key(&format!("gyro_box.{b}.{q}")))
-        };
-        if !has("readout_lag_s") {
-            needs.push(format!(
-                "instrument `gyro_box.{b}.readout_lag_s` (or --config)"
-            ));
-        }
-        if !has("white_noise_rad_s_per_sqrt_hz") && !has("white_noise_rad_s") {
-            needs.push(format!(
-                "instrument `gyro_box.{b}.white_noise_rad_s_per_sqrt_hz` (or --config; `allan` \
-                 measures it)"
-            ));
+        for key in missing_instrument_keys(instrument, b) {
+            needs.push(if key.ends_with("readout_lag_s") {
+                format!("instrument `{key}` (or --config)")
+            } else {
+                format!("instrument `{key}` (or --config; `allan` measures it)")
+            });
         }
     }
     Some(needs)

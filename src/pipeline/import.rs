@@ -300,19 +300,9 @@ fn reconstruct_needs(imported: &Imported) -> Vec<String> {
                 .to_string(),
         );
     }
-    let key = |q: &str| metadata::gyro_box_key(imported.gyro_box, q);
-    if !imported.instrument.contains_key(&key("readout_lag_s")) {
-        needs.push(format!("instrument `{}`", key("readout_lag_s")));
-    }
-    if !imported
-        .instrument
-        .contains_key(&key("white_noise_rad_s_per_sqrt_hz"))
-        && !imported.instrument.contains_key(&key("white_noise_rad_s"))
-    {
-        needs.push(format!(
-            "instrument `{}`",
-            key("white_noise_rad_s_per_sqrt_hz")
-        ));
+    let gyro_box = imported.gyro_box.letter();
+    for key in crate::io::inspect::missing_instrument_keys(Some(&imported.instrument), gyro_box) {
+        needs.push(format!("instrument `{key}`"));
     }
     needs
 }
