@@ -13,7 +13,8 @@
 //! - [`lm`]: the bounded Levenberg–Marquardt;
 //! - [`uncertainty`]: σ's, correlations, and which directions the motion leaves unseen;
 //! - [`fit`]: the whole calibration ([`calibrate`]);
-//! - [`config`]: the settings (the one serde type).
+//! - [`config`]: the settings (the one serde type);
+//! - [`white_level`]: each gyro's white-noise density from its own spectrum.
 //!
 //! **Why one pass per iteration.** A residual at solution i depends on the angles through
 //! the whole stretch of gyro data the pass has integrated before it, so finite
@@ -31,6 +32,7 @@ pub mod problem;
 pub mod report;
 pub mod sensitivity;
 pub mod uncertainty;
+pub mod white_level;
 
 #[cfg(test)]
 mod tests;

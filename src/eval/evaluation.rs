@@ -7,10 +7,7 @@ use crate::eval::metrics::{
     Confidence, Nees, ParentDifference, SkySigma, UkfEstimate, confidence, nees, parent_difference,
     ukf_estimate,
 };
-use crate::eval::six_state::{
-    MismatchedDifference, SixStateDifference, six_state_difference, six_state_mismatched,
-    six_state_with_white,
-};
+use crate::eval::six_state::{MismatchedDifference, WhiteSource, six_state_mismatched};
 use crate::eval::smoother::{TwoStateDifference, two_state_difference};
 use crate::eval::star_camera::{
     CurveOptions, GrowthModel, ResidualSample, StarCameraDifference, star_camera_difference,
@@ -37,6 +34,10 @@ pub struct TheoryInputs {
     /// The gyro bias random walk the filter assumed
     /// (`gyro_box.X.bias_random_walk_rad_s_per_sqrt_s`), rad/s/√s.
     pub gyro_bias_random_walk_rad_s_per_sqrt_s: Option<f64>,
+    /// The white densities of the box's three gyros measured from their own readings
+    /// (`reconstruct`'s `reconstruction` record,
+    /// `gyro_box.X.measured_white_noise_rad_s_per_sqrt_hz`), rad/s/√Hz.
+    pub measured_gyro_white_rad_s_per_sqrt_hz: Option<[f64; 3]>,
 }
 
 /// Everything the evaluation reads, as plain slices.
@@ -126,13 +127,54 @@ pub struct MapDomain {
 /// The filter's σ's against what it achieves.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Consistency {
-    /// UKF estimate over the measured RMS, and which method measured it.
+    /// UKF estimate over the measured RMS, and which method measured it (the parent
+    /// difference with the truth, else the star-camera headline).
     pub ukf_over_measured: f64,
     pub measured_from: &'static str,
     pub verdict: Confidence,
+    /// From the flight data alone, never the truth (None without the headline).
+    pub flight: Option<FlightConsistency>,
     /// NEES of the averaged solution against the truth (simulations only).
     pub nees: Option<Nees>,
     pub nees_verdict: Option<Confidence>,
+}
+
+/// What the filter was told against what the flight's data say, each as claimed over
+/// measured (below 0.8: the filter was told too little error, over-confident).
+#[derive(Clone, Debug, PartialEq)]
+pub struct FlightConsistency {
+    /// The UKF estimate over the star-camera headline: the pointing σ's it claims.
+    pub ukf_over_headline: f64,
+    /// The filter's gyro white density (the record's) over the one measured from the
+    /// gyros' spectrum (None: not measured).
+    pub gyro_white_record_over_measured: Option<f64>,
+    /// The solutions' stated σ's over their real ones (1 / the fitted σ scale).
+    pub solution_sigma_stated_over_fitted: f64,
+    /// Over-confident if any of the three is, else under-confident if any is.
+    pub verdict: Confidence,
+}
+
+impl FlightConsistency {
+    fn new(ukf: f64, white: Option<f64>, sigma: f64) -> Self {
+        let verdicts: Vec<Confidence> = [Some(ukf), white, Some(sigma)]
+            .into_iter()
+            .flatten()
+            .map(confidence)
+            .collect();
+        let verdict = if verdicts.contains(&Confidence::OverConfident) {
+            Confidence::OverConfident
+        } else if verdicts.contains(&Confidence::UnderConfident) {
+            Confidence::UnderConfident
+        } else {
+            Confidence::Consistent
+        };
+        FlightConsistency {
+            ukf_over_headline: ukf,
+            gyro_white_record_over_measured: white,
+            solution_sigma_stated_over_fitted: sigma,
+            verdict,
+        }
+    }
 }
 
 /// Everything computed.
@@ -143,17 +185,14 @@ pub struct Evaluation {
     pub summary: ThrowSummary,
     pub parent: Option<ParentDifference>,
     pub ukf: Option<UkfEstimate>,
+    /// The star-camera headline: the mismatched six-state model
+    /// (`eval::six_state::six_state_mismatched`), the white level held at the gyros'
+    /// measured one (or the record's), the rest fitted to the residuals.
+    pub headline: Option<MismatchedDifference>,
+    /// The paper's eq. 4–6 on the binned residuals (`star_camera_difference.paper_eq4`).
     pub star_camera: Option<StarCameraDifference>,
-    /// The star-camera difference on the two-state model (`eval::smoother`).
+    /// A diagnostic: the star-camera difference on the two-state model (`eval::smoother`).
     pub two_state: Option<TwoStateDifference>,
-    /// The star-camera difference on the six-state model (`eval::six_state`), and the
-    /// same with the white level pinned at the instrument's gyro white noise.
-    pub six_state: Option<SixStateDifference>,
-    pub six_state_white_from_instrument: Option<SixStateDifference>,
-    /// The mismatched model with a Gauss–Markov rate error through the filter's own
-    /// gains (`eval::six_state::six_state_mismatched`): white level pinned, and free.
-    pub six_state_mismatched: Option<MismatchedDifference>,
-    pub six_state_mismatched_free: Option<MismatchedDifference>,
     /// Residuals left out as warm-up (forward, backward).
     pub warm_up_left_out: (usize, usize),
     pub theory: Option<Theory>,
@@ -278,44 +317,30 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
         inputs.sample_times,
         &throws,
     );
-    let six_state = inputs.attitudes.and_then(|attitudes| {
-        six_state_difference(
-            inputs.residual_times,
-            inputs.residuals,
-            &residuals,
-            inputs.sample_times,
-            attitudes,
-            &throws,
-        )
-    });
-    let six_state_white_from_instrument = match (inputs.attitudes, inputs.theory) {
-        (Some(attitudes), Some(t)) => six_state_with_white(
-            inputs.residual_times,
-            inputs.residuals,
-            &residuals,
-            inputs.sample_times,
-            attitudes,
-            &throws,
-            t.gyro_white_noise_rad_s_per_sqrt_hz.powi(2),
-        ),
+    let headline = match (inputs.attitudes, inputs.theory) {
+        (Some(attitudes), Some(t)) => {
+            let record_a = t.gyro_white_noise_rad_s_per_sqrt_hz.powi(2);
+            let (white_a, source) = match t.measured_gyro_white_rad_s_per_sqrt_hz {
+                Some(d) => (
+                    d.iter().map(|d| d * d).sum::<f64>() / 3.0,
+                    WhiteSource::GyroSpectrum,
+                ),
+                None => (record_a, WhiteSource::InstrumentRecord),
+            };
+            six_state_mismatched(
+                inputs.residual_times,
+                inputs.residuals,
+                &residuals,
+                inputs.sample_times,
+                attitudes,
+                &throws,
+                white_a,
+                source,
+                record_a,
+                t.gyro_bias_random_walk_rad_s_per_sqrt_s.map(|q| q.powi(2)),
+            )
+        }
         _ => None,
-    };
-    let mismatched = match (inputs.attitudes, inputs.theory) {
-        (Some(attitudes), Some(t)) => six_state_mismatched(
-            inputs.residual_times,
-            inputs.residuals,
-            &residuals,
-            inputs.sample_times,
-            attitudes,
-            &throws,
-            t.gyro_white_noise_rad_s_per_sqrt_hz.powi(2),
-            t.gyro_bias_random_walk_rad_s_per_sqrt_s.map(|q| q.powi(2)),
-        ),
-        _ => None,
-    };
-    let (six_state_mismatched, six_state_mismatched_free) = match mismatched {
-        Some((pinned, free)) => (Some(pinned), Some(free)),
-        None => (None, None),
     };
     let theory = inputs
         .theory
@@ -324,7 +349,7 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
         .as_ref()
         .map(|p| (p.rms.pooled_rad, "parent_difference"))
         .or_else(|| {
-            star_camera
+            headline
                 .as_ref()
                 .map(|s| (s.rms.pooled_rad, "star_camera_difference"))
         });
@@ -345,10 +370,26 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
     let consistency = match (&ukf, measured) {
         (Some(u), Some((rms, from))) if rms > 0.0 => {
             let ratio = u.rms.pooled_rad / rms;
+            let flight = headline
+                .as_ref()
+                .filter(|h| h.rms.pooled_rad > 0.0)
+                .map(|h| {
+                    let white = inputs.theory.and_then(|t| {
+                        let measured = t.measured_gyro_white_rad_s_per_sqrt_hz?;
+                        let mean = (measured.iter().map(|d| d * d).sum::<f64>() / 3.0).sqrt();
+                        Some(t.gyro_white_noise_rad_s_per_sqrt_hz / mean)
+                    });
+                    FlightConsistency::new(
+                        u.rms.pooled_rad / h.rms.pooled_rad,
+                        white,
+                        1.0 / h.sigma_scale,
+                    )
+                });
             Some(Consistency {
                 ukf_over_measured: ratio,
                 measured_from: from,
                 verdict: confidence(ratio),
+                flight,
                 nees_verdict: nees.as_ref().map(|n| confidence(n.claimed_over_actual)),
                 nees,
             })
@@ -361,12 +402,9 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
         summary,
         parent,
         ukf,
+        headline,
         star_camera,
         two_state,
-        six_state,
-        six_state_white_from_instrument,
-        six_state_mismatched,
-        six_state_mismatched_free,
         warm_up_left_out,
         theory,
         map_domain,

@@ -13,7 +13,7 @@
 //! Every function takes plain values in arcseconds and seconds and returns the SVG text.
 
 use crate::eval::allan::AllanPoint;
-use crate::eval::report::{CurveReport, ParentReport, StarCameraReport};
+use crate::eval::report::{CurveReport, PaperEq4Report, ParentReport};
 use crate::eval::star_camera::BinSource;
 use crate::eval::svg::{Axis, Rect, Style, Svg};
 
@@ -259,7 +259,7 @@ pub fn histograms(
 /// throw (`combined`: t, Dec σ, cross-Dec σ in ″) and the white-noise theory
 /// (`theory`: σθ0 ″, sample period s, σsc ″).
 pub fn star_camera_curves(
-    sc: &StarCameraReport,
+    sc: &PaperEq4Report,
     nominal_s: f64,
     combined: &[(f64, f64, f64)],
     theory: Option<(f64, f64, f64)>,

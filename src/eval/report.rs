@@ -204,8 +204,53 @@ pub struct DirectionCurves {
     pub backward: CurveReport,
 }
 
+/// `star_camera_difference`: the headline — the figure to quote — with what it held
+/// and fitted, the paper's eq. 4 beside it, and diagnostics.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct StarCameraReport {
+    /// The headline, pooled over Dec and cross-Dec (None when it cannot be computed:
+    /// no `instrument` record for the filter's noise levels).
+    #[serde(flatten)]
+    pub rms: Option<RmsReport>,
+    /// What the headline is.
+    pub method: &'static str,
+    /// What the headline held and what it fitted.
+    pub held: Option<HeldReport>,
+    pub fitted: Option<FittedReport>,
+    /// The paper's definition (eq. 4–6 on binned residuals), to compare with its
+    /// 11.7″/13.8″/25″.
+    pub paper_eq4: Option<PaperEq4Report>,
+    pub diagnostics: DiagnosticsReport,
+}
+
+/// What the headline did not fit: the white level of the gyros.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct HeldReport {
+    /// The white angle noise per camera axis, ″²/s (the density squared).
+    pub white_noise_arcsec2_per_s: f64,
+    /// Where it came from: measured from the gyros' spectrum, or the instrument record.
+    pub white_noise_from: crate::eval::six_state::WhiteSource,
+}
+
+/// What the headline fitted to the residuals (maximum likelihood, through the filter's
+/// own gains).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FittedReport {
+    /// Rate random walk and Gauss–Markov rate error per camera axis (x, y = boresight, z).
+    pub bias_random_walk_arcsec2_per_s3: [f64; 3],
+    pub gauss_markov_arcsec2_per_s2: [f64; 3],
+    pub gauss_markov_tau_s: f64,
+    /// The solutions' real σ's over their stated ones.
+    pub solution_sigma_scale: f64,
+    pub nll: f64,
+    pub nll_per_tau: Vec<f64>,
+    pub evaluations: usize,
+    pub n_residuals: usize,
+}
+
+/// The paper's eq. 4 (and eq. 6) on the binned residuals.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PaperEq4Report {
     /// Eq. 4 (forward and backward curves), pooled over Dec and cross-Dec.
     #[serde(flatten)]
     pub rms: RmsReport,
@@ -218,84 +263,13 @@ pub struct StarCameraReport {
     pub bin_width_s: f64,
     pub dec: DirectionCurves,
     pub cross_dec: DirectionCurves,
-    /// The two-state model's figures (`eval::smoother`).
+}
+
+/// Other estimates of the same figure, not to quote.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct DiagnosticsReport {
+    /// The two-state model (`eval::smoother`): an angle and a bias per axis.
     pub two_state: Option<TwoStateReport>,
-    /// The six-state model's figures (`eval::six_state`): all three axes' residuals,
-    /// the motion, combined over the full state.
-    pub six_state: Option<SixStateReport>,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct SixStateReport {
-    /// The free fit (white levels and rate random walks from the residuals).
-    #[serde(flatten)]
-    pub figures: SixStateFigures,
-    /// The white level pinned at the instrument record's gyro white noise, the rate
-    /// random walks fitted (None without the record's white noise).
-    pub white_from_instrument: Option<SixStateFigures>,
-    /// The mismatched model with a Gauss–Markov rate error seen through the filter's
-    /// own gains, the white level pinned at the instrument's (None without the record's
-    /// white noise and bias random walk), and the same with the white level free.
-    pub mismatched: Option<MismatchedFigures>,
-    pub mismatched_free: Option<MismatchedFigures>,
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct MismatchedFigures {
-    pub rms_arcsec: f64,
-    pub dec_rms_arcsec: f64,
-    pub cross_dec_rms_arcsec: f64,
-    /// The fitted true errors per camera axis: white, rate random walk, Gauss–Markov
-    /// rate variance and its correlation time.
-    pub a_arcsec2_per_s: [f64; 3],
-    pub q_arcsec2_per_s3: [f64; 3],
-    pub gm_arcsec2_per_s2: [f64; 3],
-    pub tau_s: f64,
-    pub white_pinned: bool,
-    pub nll: f64,
-    pub nll_per_tau: Vec<f64>,
-    pub evaluations: usize,
-    pub n_throws: usize,
-    pub n_samples: usize,
-}
-
-fn mismatched_figures(m: &crate::eval::six_state::MismatchedDifference) -> MismatchedFigures {
-    let a2 = crate::model::units::rad_to_arcsec(1.0).powi(2);
-    MismatchedFigures {
-        rms_arcsec: rad_to_arcsec(m.rms.pooled_rad),
-        dec_rms_arcsec: rad_to_arcsec(m.rms.dec_rad),
-        cross_dec_rms_arcsec: rad_to_arcsec(m.rms.cross_dec_rad),
-        a_arcsec2_per_s: m.a_rad2_per_s.map(|v| v * a2),
-        q_arcsec2_per_s3: m.q_rad2_per_s3.map(|v| v * a2),
-        gm_arcsec2_per_s2: m.gm_rad2_per_s2.map(|v| v * a2),
-        tau_s: m.tau_s,
-        white_pinned: m.white_pinned,
-        nll: m.nll,
-        nll_per_tau: m.nll_per_tau.clone(),
-        evaluations: m.evaluations,
-        n_throws: m.n_throws,
-        n_samples: m.n_samples,
-    }
-}
-
-#[derive(Clone, Debug, PartialEq, Serialize)]
-pub struct SixStateFigures {
-    /// The full-state combination, pooled and per axis.
-    pub rms_arcsec: f64,
-    pub dec_rms_arcsec: f64,
-    pub cross_dec_rms_arcsec: f64,
-    /// The same model combined over the three angles alone: pooled and per axis.
-    pub rms_angles_only_arcsec: f64,
-    pub dec_rms_angles_only_arcsec: f64,
-    pub cross_dec_rms_angles_only_arcsec: f64,
-    /// Fitted white angle noise and rate random walk per camera axis (x, y = boresight, z).
-    pub a_arcsec2_per_s: [f64; 3],
-    pub q_arcsec2_per_s3: [f64; 3],
-    pub nll: f64,
-    pub evaluations: usize,
-    pub n_residuals: usize,
-    pub n_throws: usize,
-    pub n_samples: usize,
 }
 
 /// One axis of the two-state model.
@@ -319,26 +293,6 @@ pub struct TwoStateReport {
     pub n_samples: usize,
     pub dec: AxisModelReport,
     pub cross_dec: AxisModelReport,
-}
-
-fn six_state_figures(m: &crate::eval::six_state::SixStateDifference) -> SixStateFigures {
-    let arcsec = rad_to_arcsec;
-    let a2 = crate::model::units::rad_to_arcsec(1.0).powi(2);
-    SixStateFigures {
-        rms_arcsec: arcsec(m.rms.pooled_rad),
-        dec_rms_arcsec: arcsec(m.rms.dec_rad),
-        cross_dec_rms_arcsec: arcsec(m.rms.cross_dec_rad),
-        rms_angles_only_arcsec: arcsec(m.rms_angles_only.pooled_rad),
-        dec_rms_angles_only_arcsec: arcsec(m.rms_angles_only.dec_rad),
-        cross_dec_rms_angles_only_arcsec: arcsec(m.rms_angles_only.cross_dec_rad),
-        a_arcsec2_per_s: m.a_rad2_per_s.map(|v| v * a2),
-        q_arcsec2_per_s3: m.q_rad2_per_s3.map(|v| v * a2),
-        nll: m.nll,
-        evaluations: m.evaluations,
-        n_residuals: m.n_residuals,
-        n_throws: m.n_throws,
-        n_samples: m.n_samples,
-    }
 }
 
 fn axis_model_report(m: &crate::eval::smoother::AxisModel) -> AxisModelReport {
@@ -397,16 +351,33 @@ pub struct MapDomainReport {
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct ConsistencyReport {
-    /// UKF estimate over the measured RMS (< 0.8 over-confident, > 1.2 under-).
+    /// UKF estimate over the measured RMS (< 0.8 over-confident, > 1.2 under-): the
+    /// parent difference with the truth, else the star-camera headline.
     pub ukf_over_measured: f64,
     pub measured_from: String,
     pub verdict: Confidence,
+    /// From the flight's data alone (the same with or without the truth).
+    pub flight: Option<FlightConsistencyReport>,
     /// Mean NEES per degree of freedom (1 when consistent), per axis, and `1/√NEES`.
     pub nees_per_dof: Option<f64>,
     pub nees_dec: Option<f64>,
     pub nees_cross_dec: Option<f64>,
     pub nees_claimed_over_actual: Option<f64>,
     pub nees_verdict: Option<Confidence>,
+}
+
+/// What the filter was told against what the flight's data say, each claimed over
+/// measured; the verdict is over-confident if any is below 0.8, else under-confident if
+/// any is above 1.2.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct FlightConsistencyReport {
+    /// The UKF estimate over the star-camera headline.
+    pub ukf_over_headline: f64,
+    /// The record's gyro white density over the one measured from the gyros.
+    pub gyro_white_record_over_measured: Option<f64>,
+    /// The solutions' stated σ's over the ones the residuals say (1 / σ scale).
+    pub solution_sigma_stated_over_fitted: f64,
+    pub verdict: Confidence,
 }
 
 impl Report {
@@ -441,40 +412,55 @@ impl Report {
                 .ukf
                 .as_ref()
                 .map(|u| rms_report(&u.rms, u.n_throws, u.n_samples)),
-            star_camera_difference: e.star_camera.as_ref().map(|sc| StarCameraReport {
-                rms: rms_report(&sc.rms, sc.n_throws, sc.n_samples),
-                rms_forward_only_arcsec: arcsec(sc.rms_forward_only.pooled_rad),
-                n_residuals_forward: sc.n_forward,
-                n_residuals_backward: sc.n_backward,
-                warm_up_left_out_forward: e.warm_up_left_out.0,
-                warm_up_left_out_backward: e.warm_up_left_out.1,
-                bin_width_s: sc.dec.forward.bin_width_s,
-                two_state: e.two_state.as_ref().map(|m| TwoStateReport {
-                    rms_arcsec: arcsec(m.rms.pooled_rad),
-                    dec_rms_arcsec: arcsec(m.rms.dec_rad),
-                    cross_dec_rms_arcsec: arcsec(m.rms.cross_dec_rad),
-                    rms_angles_only_arcsec: arcsec(m.rms_angles_only.pooled_rad),
-                    n_samples: m.n_samples,
-                    dec: axis_model_report(&m.dec),
-                    cross_dec: axis_model_report(&m.cross_dec),
-                }),
-                six_state: e.six_state.as_ref().map(|m| SixStateReport {
-                    figures: six_state_figures(m),
-                    white_from_instrument: e
-                        .six_state_white_from_instrument
-                        .as_ref()
-                        .map(six_state_figures),
-                    mismatched: e.six_state_mismatched.as_ref().map(mismatched_figures),
-                    mismatched_free: e.six_state_mismatched_free.as_ref().map(mismatched_figures),
-                }),
-                dec: DirectionCurves {
-                    forward: curve_report(&sc.dec.forward),
-                    backward: curve_report(&sc.dec.backward),
-                },
-                cross_dec: DirectionCurves {
-                    forward: curve_report(&sc.cross_dec.forward),
-                    backward: curve_report(&sc.cross_dec.backward),
-                },
+            star_camera_difference: (e.headline.is_some() || e.star_camera.is_some()).then(|| {
+                let h = e.headline.as_ref();
+                let a2 = rad_to_arcsec(1.0).powi(2);
+                StarCameraReport {
+                    rms: h.map(|h| rms_report(&h.rms, h.n_throws, h.n_samples)),
+                    method: "mismatched_six_state",
+                    held: h.map(|h| HeldReport {
+                        white_noise_arcsec2_per_s: h.a_rad2_per_s[0] * a2,
+                        white_noise_from: h.white_source,
+                    }),
+                    fitted: h.map(|h| FittedReport {
+                        bias_random_walk_arcsec2_per_s3: h.q_rad2_per_s3.map(|v| v * a2),
+                        gauss_markov_arcsec2_per_s2: h.gm_rad2_per_s2.map(|v| v * a2),
+                        gauss_markov_tau_s: h.tau_s,
+                        solution_sigma_scale: h.sigma_scale,
+                        nll: h.nll,
+                        nll_per_tau: h.nll_per_tau.clone(),
+                        evaluations: h.evaluations,
+                        n_residuals: h.n_residuals,
+                    }),
+                    paper_eq4: e.star_camera.as_ref().map(|sc| PaperEq4Report {
+                        rms: rms_report(&sc.rms, sc.n_throws, sc.n_samples),
+                        rms_forward_only_arcsec: arcsec(sc.rms_forward_only.pooled_rad),
+                        n_residuals_forward: sc.n_forward,
+                        n_residuals_backward: sc.n_backward,
+                        warm_up_left_out_forward: e.warm_up_left_out.0,
+                        warm_up_left_out_backward: e.warm_up_left_out.1,
+                        bin_width_s: sc.dec.forward.bin_width_s,
+                        dec: DirectionCurves {
+                            forward: curve_report(&sc.dec.forward),
+                            backward: curve_report(&sc.dec.backward),
+                        },
+                        cross_dec: DirectionCurves {
+                            forward: curve_report(&sc.cross_dec.forward),
+                            backward: curve_report(&sc.cross_dec.backward),
+                        },
+                    }),
+                    diagnostics: DiagnosticsReport {
+                        two_state: e.two_state.as_ref().map(|m| TwoStateReport {
+                            rms_arcsec: arcsec(m.rms.pooled_rad),
+                            dec_rms_arcsec: arcsec(m.rms.dec_rad),
+                            cross_dec_rms_arcsec: arcsec(m.rms.cross_dec_rad),
+                            rms_angles_only_arcsec: arcsec(m.rms_angles_only.pooled_rad),
+                            n_samples: m.n_samples,
+                            dec: axis_model_report(&m.dec),
+                            cross_dec: axis_model_report(&m.cross_dec),
+                        }),
+                    },
+                }
             }),
             theory: e.theory.as_ref().map(|t| TheoryReport {
                 white_noise_rms_arcsec: arcsec(t.white_noise_rms_rad),
@@ -511,6 +497,12 @@ impl Report {
                 ukf_over_measured: c.ukf_over_measured,
                 measured_from: c.measured_from.to_string(),
                 verdict: c.verdict,
+                flight: c.flight.as_ref().map(|f| FlightConsistencyReport {
+                    ukf_over_headline: f.ukf_over_headline,
+                    gyro_white_record_over_measured: f.gyro_white_record_over_measured,
+                    solution_sigma_stated_over_fitted: f.solution_sigma_stated_over_fitted,
+                    verdict: f.verdict,
+                }),
                 nees_per_dof: c.nees.as_ref().map(|n| n.per_dof),
                 nees_dec: c.nees.as_ref().map(|n| n.dec),
                 nees_cross_dec: c.nees.as_ref().map(|n| n.cross_dec),
@@ -555,60 +547,19 @@ impl Report {
             "11″ white-noise sim / 14.9″ full-noise sim".into(),
         ]);
         rows.push([
-            "star-camera difference (eq. 4)".into(),
+            "star-camera difference (quote this)".into(),
             self.star_camera_difference
                 .as_ref()
                 .map(|s| {
-                    let model = s.two_state.as_ref().map_or(String::new(), |m| {
-                        format!(
-                            "; two-state {:.2}″ (angles only {:.2}″)",
-                            m.rms_arcsec, m.rms_angles_only_arcsec
-                        )
+                    let headline = s.rms.as_ref().map_or_else(missing, |r| fmt_rms(r));
+                    let eq4 = s.paper_eq4.as_ref().map_or(String::new(), |e| {
+                        format!(" [paper's eq. 4: {:.2}″]", e.rms.rms_arcsec)
                     });
-                    format!(
-                        "{} [eq. 6: {:.2}″{model}]",
-                        fmt_rms(&s.rms),
-                        s.rms_forward_only_arcsec
-                    )
+                    format!("{headline}{eq4}")
                 })
                 .unwrap_or_else(missing),
-            "11.7″ / 13.8″ sims, 25″ flight".into(),
+            "11.7″ / 13.8″ sims, 25″ flight (eq. 4)".into(),
         ]);
-        if let Some(m) = self
-            .star_camera_difference
-            .as_ref()
-            .and_then(|s| s.six_state.as_ref())
-        {
-            let pinned = m.white_from_instrument.as_ref().map_or(String::new(), |w| {
-                format!("; white from the instrument {:.2}″", w.rms_arcsec)
-            });
-            let (mismatched, free) = (m.mismatched.clone(), m.mismatched_free.clone());
-            let m = &m.figures;
-            rows.push([
-                "star-camera, six-state model".into(),
-                format!(
-                    "{:.2}″ (Dec {:.2}″, xDec {:.2}″) [angles only {:.2}″{pinned}]",
-                    m.rms_arcsec,
-                    m.dec_rms_arcsec,
-                    m.cross_dec_rms_arcsec,
-                    m.rms_angles_only_arcsec
-                ),
-                "(the residuals, combined as reconstruct averages)".into(),
-            ]);
-            if let Some(g) = &mismatched {
-                let free = free.as_ref().map_or(String::new(), |f| {
-                    format!("; white free {:.2}″, τ {} s", f.rms_arcsec, f.tau_s)
-                });
-                rows.push([
-                    "star-camera, through the filter's gains".into(),
-                    format!(
-                        "{:.2}″ (Dec {:.2}″, xDec {:.2}″) [Gauss–Markov rate error τ {} s{free}]",
-                        g.rms_arcsec, g.dec_rms_arcsec, g.cross_dec_rms_arcsec, g.tau_s
-                    ),
-                    "(six-state + Gauss–Markov, white from the instrument)".into(),
-                ]);
-            }
-        }
         rows.push([
             "UKF estimate (eq. 3)".into(),
             self.ukf_estimate
@@ -676,6 +627,21 @@ impl Report {
                     m.requirement_throw_rms_arcsec, m.requirement_map_arcsec
                 ),
                 "54″ (map 10″)".into(),
+            ]);
+        }
+        if let Some(f) = self.consistency.as_ref().and_then(|c| c.flight.as_ref()) {
+            let white = f
+                .gyro_white_record_over_measured
+                .map_or(String::new(), |w| format!(", gyro white {w:.2}"));
+            rows.push([
+                "filter's claims / flight data".into(),
+                format!(
+                    "{} (UKF/headline {:.2}{white}, solution σ {:.2})",
+                    verdict_text(f.verdict),
+                    f.ukf_over_headline,
+                    f.solution_sigma_stated_over_fitted
+                ),
+                "11.7/25 = 0.47 flight".into(),
             ]);
         }
         if let Some(c) = &self.consistency {

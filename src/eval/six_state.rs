@@ -1065,11 +1065,13 @@ fn prior9(p0: &M6, theta: &[f64; 9]) -> M9 {
 
 /// The mismatched update: the filter's gain `k` applied to the true error covariance
 /// `p` (Joseph form, which holds for any gain), the NLL of `d` under the true
-/// innovation covariance.
+/// innovation covariance. `r` is the solution's stated variance, which the filter's
+/// gain was computed with; its true variance is `r_scale·r`.
 fn update9(
     p: &M9,
     h3: &Matrix3<f64>,
     r: &Vector3<f64>,
+    r_scale: f64,
     k: &M63,
     d: Option<&Vector3<f64>>,
 ) -> (M9, f64) {
@@ -1077,9 +1079,10 @@ fn update9(
     h.fixed_view_mut::<3, 3>(0, 0).copy_from(h3);
     let mut k9 = SMatrix::<f64, 9, 3>::zeros();
     k9.fixed_view_mut::<6, 3>(0, 0).copy_from(k);
+    let r_true = Matrix3::from_diagonal(&(r * r_scale));
     let nll = match d {
         Some(d) => {
-            let s = h * p * h.transpose() + Matrix3::from_diagonal(r);
+            let s = h * p * h.transpose() + r_true;
             let Some(chol) = s.cholesky() else {
                 return (*p, f64::INFINITY);
             };
@@ -1089,7 +1092,7 @@ fn update9(
         None => 0.0,
     };
     let ikh = M9::identity() - k9 * h;
-    let post = ikh * p * ikh.transpose() + k9 * Matrix3::from_diagonal(r) * k9.transpose();
+    let post = ikh * p * ikh.transpose() + k9 * r_true * k9.transpose();
     (0.5 * (post + post.transpose()), nll)
 }
 
@@ -1106,7 +1109,13 @@ struct Passes9 {
     nll: f64,
 }
 
-fn passes9(solutions: &[Solution], gains: &FilterGains, tau: &Tau, theta: &[f64; 9]) -> Passes9 {
+fn passes9(
+    solutions: &[Solution],
+    gains: &FilterGains,
+    tau: &Tau,
+    theta: &[f64; 9],
+    r_scale: f64,
+) -> Passes9 {
     let n = solutions.len();
     // The two passes are independent (each starts from the prior): run at once. The NLL
     // adds the forward terms, then the backward ones in the backward pass's order — the
@@ -1122,7 +1131,14 @@ fn passes9(solutions: &[Solution], gains: &FilterGains, tau: &Tau, theta: &[f64;
             } else {
                 prior9(&gains.prior, theta)
             };
-            let (post, term) = update9(&p, &sol.h, &sol.r, &gains.forward[i], sol.forward.as_ref());
+            let (post, term) = update9(
+                &p,
+                &sol.h,
+                &sol.r,
+                r_scale,
+                &gains.forward[i],
+                sol.forward.as_ref(),
+            );
             nll += term;
             p = post;
             forward[i] = post;
@@ -1145,6 +1161,7 @@ fn passes9(solutions: &[Solution], gains: &FilterGains, tau: &Tau, theta: &[f64;
                 &p,
                 &sol.h,
                 &sol.r,
+                r_scale,
                 &gains.backward[i],
                 sol.backward.as_ref(),
             );
@@ -1165,24 +1182,40 @@ fn passes9(solutions: &[Solution], gains: &FilterGains, tau: &Tau, theta: &[f64;
     }
 }
 
+/// Where the white level the mismatched model holds comes from.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WhiteSource {
+    /// Measured from the gyros' own spectrum by `reconstruct`
+    /// ([`crate::calib::white_level`], the `reconstruction` record).
+    GyroSpectrum,
+    /// The `instrument` record's (the log has no measured level).
+    InstrumentRecord,
+    /// Given by the caller ([`six_state_mismatched_with_noise`]).
+    Given,
+}
+
 /// The mismatched six-state difference: the residuals' error model with a
 /// Gauss–Markov rate error, seen through the filter's own gains.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct MismatchedDifference {
     /// The real filter's averaged error under the fitted error model, rad.
     pub rms: AxisRms,
-    /// The true errors: white per camera axis rad²/s, rate random walk rad²/s³,
-    /// Gauss–Markov rate error stationary variance rad²/s² and correlation time s.
+    /// The true errors: white per camera axis rad²/s (held, not fitted), rate random
+    /// walk rad²/s³, Gauss–Markov rate error stationary variance rad²/s² and correlation
+    /// time s.
     pub a_rad2_per_s: [f64; 3],
     pub q_rad2_per_s3: [f64; 3],
     pub gm_rad2_per_s2: [f64; 3],
     pub tau_s: f64,
-    /// Whether the white level was pinned at the instrument's.
-    pub white_pinned: bool,
+    /// Where the white level came from.
+    pub white_source: WhiteSource,
+    /// The solutions' real σ's over their stated ones (fitted; 1 when they are right).
+    pub sigma_scale: f64,
     /// NLL of the best fit, and the best NLL per correlation time of [`TAU_GRID_S`].
     pub nll: f64,
     pub nll_per_tau: Vec<f64>,
-    /// Likelihood evaluations of the pinned and the free fit together (one search).
+    /// Likelihood evaluations of the fit.
     pub evaluations: usize,
     pub n_residuals: usize,
     pub n_throws: usize,
@@ -1255,11 +1288,20 @@ fn minimise<const D: usize>(
     (best, best_value, evaluations)
 }
 
-/// The mismatched model fitted and combined. `nominal_a`, `nominal_q` are the filter's
-/// own levels (the instrument record's white noise as rad²/s and bias random walk as
-/// rad²/s³), which give its gains. Returns the fit with the true white level pinned at
-/// `nominal_a` (the instrument's white level, measured on the ground) and the fit with
-/// it free.
+/// Bounds of the fitted `ln` of the solutions' variance scale (σ's between a tenth and
+/// ten times their stated values).
+const LN_R_SCALE: (f64, f64) = (-4.605_170_185_988_091, 4.605_170_185_988_091);
+
+/// The mismatched model fitted and combined: the star-camera headline.
+///
+/// `white_a` is the true white level held (rad²/s per camera axis: measured from the
+/// gyros, or the record's), `white_source` where it came from; `nominal_a`, `nominal_q`
+/// are the filter's own levels (the instrument record's white noise as rad²/s and bias
+/// random walk as rad²/s³), which give its gains. Fitted by maximum likelihood of the
+/// residuals at each correlation time of [`TAU_GRID_S`]: the rate random walk and the
+/// Gauss–Markov level per camera axis, and one scale on the solutions' σ's; the best
+/// correlation time is kept. The correlation times are fitted in parallel, each from
+/// its own starts, so the result is the same on any thread count.
 #[allow(clippy::too_many_arguments)]
 pub fn six_state_mismatched(
     residual_times: &[Timestamp],
@@ -1268,121 +1310,93 @@ pub fn six_state_mismatched(
     sample_times: &[Timestamp],
     attitudes: &[Attitude],
     throws: &[Throw],
+    white_a: f64,
+    white_source: WhiteSource,
     nominal_a: f64,
     nominal_q: Option<f64>,
-) -> Option<(MismatchedDifference, MismatchedDifference)> {
-    if throws.is_empty() {
+) -> Option<MismatchedDifference> {
+    use rayon::prelude::*;
+    if throws.is_empty() || !(white_a > 0.0 && white_a.is_finite()) {
         return None;
     }
     let model = Model::new(residual_times, raw, counted, sample_times, attitudes)?;
     let (gains, nominal) = filter_of(&model, nominal_a, nominal_q)?;
     let pieces = pieces_of(&model);
-    let clamp = |x: &[f64; 9]| {
-        let mut y = *x;
-        for (i, v) in y.iter_mut().enumerate() {
-            let (lo, hi) = match i {
-                0..3 => LN_A,
-                3..6 => LN_Q,
-                _ => LN_S,
-            };
+    let ln_a = white_a.ln().clamp(LN_A.0, LN_A.1);
+    // y: ln q (3), ln s (3), ln of the solutions' variance scale.
+    let theta_of = |y: &[f64; 7]| {
+        let mut x = [ln_a, ln_a, ln_a, y[0], y[1], y[2], y[3], y[4], y[5]];
+        for (i, v) in x.iter_mut().enumerate().skip(3) {
+            let (lo, hi) = if i < 6 { LN_Q } else { LN_S };
             *v = v.clamp(lo, hi);
         }
-        y.map(f64::exp)
+        (
+            x.map(f64::exp),
+            y[6].clamp(LN_R_SCALE.0, LN_R_SCALE.1).exp(),
+        )
     };
-    let ln_a = nominal_a.ln();
-    let pinned = |y: &[f64; 6]| [ln_a, ln_a, ln_a, y[0], y[1], y[2], y[3], y[4], y[5]];
-    // Per correlation time: the white level pinned, from the best isotropic (q, s) on a
-    // grid or the previous τ's best, whichever is better; then the white level freed
-    // from there (so the free fit is never worse than the pinned one).
-    const N: usize = 13;
+    const N: usize = 9;
     let at = |r: (f64, f64), k: usize| r.0 + (r.1 - r.0) * k as f64 / (N - 1) as f64;
-    let mut fits: [Vec<([f64; 9], f64)>; 2] = [Vec::new(), Vec::new()];
-    let mut evaluations = 0;
-    let mut taus = Vec::with_capacity(TAU_GRID_S.len());
-    for &tau_s in &TAU_GRID_S {
-        let tau = tau_intervals(&model, &pieces, tau_s);
-        let mut value = |x: &[f64; 9]| passes9(&model.solutions, &gains, &tau, &clamp(x)).nll;
-        let mut start = ([0.0; 6], f64::INFINITY);
-        for i in 0..N {
-            for j in 0..N {
-                let (u, v) = (at(LN_Q, i), at(LN_S, j));
-                let y = [u, u, u, v, v, v];
-                let f = value(&pinned(&y));
+    let ln_q_own = nominal[3].max(1e-30).ln().clamp(LN_Q.0, LN_Q.1);
+    let fits: Vec<(Tau, [f64; 7], f64, usize)> = TAU_GRID_S
+        .par_iter()
+        .map(|&tau_s| {
+            let tau = tau_intervals(&model, &pieces, tau_s);
+            let mut evaluations = 0;
+            let mut value = |y: &[f64; 7]| {
                 evaluations += 1;
+                let (theta, r_scale) = theta_of(y);
+                passes9(&model.solutions, &gains, &tau, &theta, r_scale).nll
+            };
+            // The start: the best isotropic (q, s) on a grid, and the filter's own drift
+            // with the best isotropic Gauss–Markov level, at the stated σ's.
+            let mut start = ([0.0; 7], f64::INFINITY);
+            let mut consider = |y: [f64; 7], value: &mut dyn FnMut(&[f64; 7]) -> f64| {
+                let f = value(&y);
                 if f < start.1 {
                     start = (y, f);
                 }
+            };
+            for i in 0..N {
+                for j in 0..N {
+                    let (u, v) = (at(LN_Q, i), at(LN_S, j));
+                    consider([u, u, u, v, v, v, 0.0], &mut value);
+                }
             }
-        }
-        // Three starts, the best kept (the likelihood has ridges where a drift and a
-        // long-τ term, or two axes, trade): the grid's best, the previous τ's best, and
-        // the filter's own drift with the best isotropic Gauss–Markov level.
-        let mut starts = vec![start.0];
-        if let Some((x, _)) = fits[0].last() {
-            starts.push([x[3], x[4], x[5], x[6], x[7], x[8]]);
-        }
-        let ln_q = nominal[3].max(1e-30).ln().clamp(LN_Q.0, LN_Q.1);
-        let mut own = ([0.0; 6], f64::INFINITY);
-        for j in 0..N {
-            let v = at(LN_S, j);
-            let y = [ln_q, ln_q, ln_q, v, v, v];
-            let f = value(&pinned(&y));
-            evaluations += 1;
-            if f < own.1 {
-                own = (y, f);
+            for j in 0..N {
+                let v = at(LN_S, j);
+                consider([ln_q_own, ln_q_own, ln_q_own, v, v, v, 0.0], &mut value);
             }
-        }
-        starts.push(own.0);
-        let mut f = |y: &[f64; 6]| value(&pinned(y));
-        let mut best = ([0.0; 6], f64::INFINITY);
-        for start in starts {
-            let (y, v, used) = minimise(&mut f, start);
-            evaluations += used;
-            if v < best.1 {
-                best = (y, v);
-            }
-        }
-        let (x, v) = (pinned(&best.0), best.1);
-        fits[0].push((x, v));
-        let mut free_start = (x, v);
-        if let Some((x, _)) = fits[1].last() {
-            let f = value(x);
-            evaluations += 1;
-            if f < free_start.1 {
-                free_start = (*x, f);
-            }
-        }
-        let (x, v, used) = minimise(&mut value, free_start.0);
-        evaluations += used;
-        fits[1].push(if v < free_start.1 { (x, v) } else { free_start });
-        taus.push(tau);
-    }
-    let result = |fit: &[([f64; 9], f64)], white_pinned: bool| {
-        let (k, (x, nll)) = fit
-            .iter()
-            .enumerate()
-            .min_by(|a, b| a.1.1.total_cmp(&b.1.1))?;
-        let theta = clamp(x);
-        let tau = &taus[k];
-        let p9 = passes9(&model.solutions, &gains, tau, &theta);
-        let (rms, n_throws, n_samples) =
-            combine_mismatched(&model, &pieces, &gains, &p9, tau, &theta, &nominal, throws)?;
-        Some(MismatchedDifference {
-            rms,
-            a_rad2_per_s: [theta[0], theta[1], theta[2]],
-            q_rad2_per_s3: [theta[3], theta[4], theta[5]],
-            gm_rad2_per_s2: [theta[6], theta[7], theta[8]],
-            tau_s: tau.tau,
-            white_pinned,
-            nll: *nll,
-            nll_per_tau: fit.iter().map(|f| f.1).collect(),
-            evaluations,
-            n_residuals: model.n_residuals,
-            n_throws,
-            n_samples,
+            let (y, v, _) = minimise(&mut value, start.0);
+            let best = if v < start.1 {
+                (y, v)
+            } else {
+                (start.0, start.1)
+            };
+            (tau, best.0, best.1, evaluations)
         })
-    };
-    Some((result(&fits[0], true)?, result(&fits[1], false)?))
+        .collect();
+    let evaluations = fits.iter().map(|f| f.3).sum();
+    let (tau, y, nll, _) = fits.iter().min_by(|a, b| a.2.total_cmp(&b.2))?;
+    let (theta, r_scale) = theta_of(y);
+    let p9 = passes9(&model.solutions, &gains, tau, &theta, r_scale);
+    let (rms, n_throws, n_samples) =
+        combine_mismatched(&model, &pieces, &gains, &p9, tau, &theta, &nominal, throws)?;
+    Some(MismatchedDifference {
+        rms,
+        a_rad2_per_s: [theta[0], theta[1], theta[2]],
+        q_rad2_per_s3: [theta[3], theta[4], theta[5]],
+        gm_rad2_per_s2: [theta[6], theta[7], theta[8]],
+        tau_s: tau.tau,
+        white_source,
+        sigma_scale: r_scale.sqrt(),
+        nll: *nll,
+        nll_per_tau: fits.iter().map(|f| f.2).collect(),
+        evaluations,
+        n_residuals: model.n_residuals,
+        n_throws,
+        n_samples,
+    })
 }
 
 /// The filter's gains and its noise levels (`[a; 3]`, `[q; 3]`) on `model`.
@@ -1440,7 +1454,7 @@ pub fn six_state_mismatched_with_noise(
     let (gains, nominal) = filter_of(&model, nominal_a, nominal_q)?;
     let pieces = pieces_of(&model);
     let tau = tau_intervals(&model, &pieces, tau_s);
-    let p9 = passes9(&model.solutions, &gains, &tau, &theta);
+    let p9 = passes9(&model.solutions, &gains, &tau, &theta, 1.0);
     let (rms, n_throws, n_samples) =
         combine_mismatched(&model, &pieces, &gains, &p9, &tau, &theta, &nominal, throws)?;
     Some(MismatchedDifference {
@@ -1449,7 +1463,8 @@ pub fn six_state_mismatched_with_noise(
         q_rad2_per_s3: [theta[3], theta[4], theta[5]],
         gm_rad2_per_s2: [theta[6], theta[7], theta[8]],
         tau_s,
-        white_pinned: false,
+        white_source: WhiteSource::Given,
+        sigma_scale: 1.0,
         nll: p9.nll,
         nll_per_tau: vec![p9.nll],
         evaluations: 0,

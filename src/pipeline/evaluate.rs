@@ -34,7 +34,7 @@ use crate::io::messages::{
     AttitudeEstimateMsg, AttitudeMsg, EvaluationDifferenceMsg, EvaluationThrowMsg, GyroBiasMsg,
     GyroBiasTruthMsg, ResidualMsg, StarCameraSolutionMsg,
 };
-use crate::io::metadata::{self, Record, RecordReader, star_camera_key};
+use crate::io::metadata::{self, Record, RecordReader, gyro_box_key, star_camera_key};
 use crate::io::timeline;
 use crate::io::topics::{self, GyroBoxId};
 use crate::io::writer::write_file;
@@ -44,6 +44,7 @@ use crate::model::sensor::camera0_from_camera1;
 use crate::model::time::Timestamp;
 use crate::model::units::{arcsec_to_rad, rad_to_arcsec};
 use crate::pipeline::flight::time_notes;
+use crate::pipeline::reconstruction_log::{MEASURED_WHITE_KEY, RECONSTRUCTION_RECORD};
 
 /// The metadata record `evaluate -o` writes the report into.
 pub const EVALUATION_RECORD: &str = "evaluation";
@@ -578,11 +579,13 @@ pub fn load(args: &EvaluateRequest) -> Result<Loaded> {
     } else {
         parts.join("; ")
     };
+    let measured_white = measured_white(&recon, args.gyro_box)?;
     let theory = theory_inputs(
         &instrument,
         args.gyro_box,
         &sample_times,
         &solutions,
+        measured_white,
         &mut context,
     )?;
     Ok(Loaded {
@@ -599,12 +602,34 @@ pub fn load(args: &EvaluateRequest) -> Result<Loaded> {
     })
 }
 
+/// The gyros' white densities `reconstruct` measured from their readings (its
+/// `reconstruction` record), if RECON.mcap has them.
+fn measured_white(recon: &LogFile, gyro_box: GyroBoxId) -> Result<Option<[f64; 3]>> {
+    let Some(record) = recon.metadata(RECONSTRUCTION_RECORD)? else {
+        return Ok(None);
+    };
+    let reader = RecordReader {
+        path: recon.path(),
+        name: RECONSTRUCTION_RECORD,
+        record: &record,
+    };
+    let key = gyro_box_key(gyro_box, MEASURED_WHITE_KEY);
+    let Some(d) = reader.array::<3>(&key)? else {
+        return Ok(None);
+    };
+    if !d.iter().all(|v| v.is_finite() && *v > 0.0) {
+        return Err(reader.error(&key, "each density must be a finite number > 0"));
+    }
+    Ok(Some(d))
+}
+
 /// The theory's inputs from the instrument record, or why there are none.
 fn theory_inputs(
     instrument: &Option<(&LogFile, Record)>,
     gyro_box: GyroBoxId,
     sample_times: &[Timestamp],
     solutions: &[SolutionPoint],
+    measured_white: Option<[f64; 3]>,
     context: &mut ReportContext,
 ) -> Result<Option<TheoryInputs>> {
     let Some((log, record)) = instrument else {
@@ -677,6 +702,7 @@ fn theory_inputs(
             .boxes
             .get(&gyro_box)
             .and_then(|b| b.bias_random_walk_rad_s_per_sqrt_s),
+        measured_gyro_white_rad_s_per_sqrt_hz: measured_white,
     }))
 }
 
@@ -835,10 +861,18 @@ pub fn write_mcap(path: &Path, args: &EvaluateRequest, outcome: &Outcome) -> Res
         );
     }
     if let Some(s) = &outcome.report.star_camera_difference {
-        record.insert(
-            "star_camera_difference.rms_rad".into(),
-            metadata::format_f64(arcsec_to_rad(s.rms.rms_arcsec)),
-        );
+        if let Some(rms) = &s.rms {
+            record.insert(
+                "star_camera_difference.rms_rad".into(),
+                metadata::format_f64(arcsec_to_rad(rms.rms_arcsec)),
+            );
+        }
+        if let Some(eq4) = &s.paper_eq4 {
+            record.insert(
+                "star_camera_difference.paper_eq4.rms_rad".into(),
+                metadata::format_f64(arcsec_to_rad(eq4.rms.rms_arcsec)),
+            );
+        }
     }
     if let Some(u) = &outcome.report.ukf_estimate {
         record.insert(
@@ -1067,7 +1101,12 @@ pub fn write_plots(dir: &Path, args: &EvaluateRequest, outcome: &Outcome) -> Res
         );
         write("fig8_histograms.svg", text)?;
     }
-    if let (Some(sc), Some(report)) = (&e.star_camera, &r.star_camera_difference) {
+    if let (Some(sc), Some(report)) = (
+        &e.star_camera,
+        r.star_camera_difference
+            .as_ref()
+            .and_then(|s| s.paper_eq4.as_ref()),
+    ) {
         let length_s = args.throw_s;
         let combined: Vec<(f64, f64, f64)> = (0..=400)
             .map(|i| {

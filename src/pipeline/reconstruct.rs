@@ -20,6 +20,7 @@ use std::time::Instant;
 
 use serde::Serialize;
 
+use crate::calib::white_level::{WhiteLevel, WhiteLevelEstimator};
 use crate::error::{Error, Result};
 use crate::filter::{
     FilterConfig, FilterError, GyroModel, GyroSample, Reconstruction, Segment, StarCameraSolution,
@@ -152,6 +153,8 @@ pub struct Run {
     pub resolved: ResolvedBox,
     /// The filter's settings as run.
     pub filter_config: FilterConfig,
+    /// The box's gyro white levels measured from its readings (None: too few).
+    pub white_level: Option<WhiteLevel>,
 }
 
 fn filter_error(path: &Path, e: FilterError) -> Error {
@@ -218,6 +221,7 @@ pub fn reconstruct(
     // What the last batch read of this batch's span (its margins overlap): the end of
     // the last read, and the samples and solutions from this batch's start.
     let mut carried: Option<(Timestamp, Vec<GyroSample>, Vec<StarCameraSolution>)> = None;
+    let mut white_level = WhiteLevelEstimator::new();
     for (g, group) in groups.iter().enumerate() {
         let reading = Instant::now();
         // The batch's span, each chunk read once; the first batch from the start of the
@@ -246,6 +250,7 @@ pub fn reconstruct(
             }
             _ => flight.read_batch(gyro_topic, &sources, (from, to))?,
         };
+        white_level.add(&gyro);
         // Each solution counted by one batch: the one whose cores hold it (the first
         // batch also those before, the last those after).
         let own_from = if first_batch { from } else { group[0].core.0 };
@@ -319,6 +324,7 @@ pub fn reconstruct(
         summary,
         resolved,
         filter_config,
+        white_level: white_level.finish(),
     })
 }
 

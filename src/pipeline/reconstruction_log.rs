@@ -110,7 +110,22 @@ pub fn write_reconstruction(
         format_f64(run.filter_config.segment_length_s),
     );
     record.insert("overlap_s".into(), format_f64(run.filter_config.overlap_s));
-    out.metadata("reconstruction", &record)?;
+    if let Some(white) = &run.white_level {
+        let id = run.resolved.gyro_box;
+        record.insert(
+            gyro_box_key(id, MEASURED_WHITE_KEY),
+            format_array(&white.density_rad_s_per_sqrt_hz),
+        );
+        record.insert(
+            gyro_box_key(id, "measured_white_noise_band_hz"),
+            format_array(&[white.band_hz.0, white.band_hz.1]),
+        );
+        record.insert(
+            gyro_box_key(id, "measured_white_noise_segments"),
+            white.segments.to_string(),
+        );
+    }
+    out.metadata(RECONSTRUCTION_RECORD, &record)?;
     if let Some(report) = &config.calibration {
         out.metadata(metadata::CALIBRATION, &report.record())?;
     }
@@ -122,6 +137,13 @@ pub fn write_reconstruction(
     summary.timing.total_s = started.elapsed().as_secs_f64();
     Ok(summary)
 }
+
+/// The record `reconstruct` writes its settings and measurements into.
+pub const RECONSTRUCTION_RECORD: &str = "reconstruction";
+
+/// The `reconstruction` record's key (under `gyro_box.X.`) of the white densities measured
+/// from the box's own readings ([`crate::calib::white_level`]), rad/s/√Hz per gyro.
+pub const MEASURED_WHITE_KEY: &str = "measured_white_noise_rad_s_per_sqrt_hz";
 
 /// The `reconstruction` record: which inputs, angles, gains and lag were used.
 fn reconstruction_record(

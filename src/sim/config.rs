@@ -89,6 +89,10 @@ pub struct GyroBoxConfig {
     /// Telemetry gaps: no `/gyro/<box>` readings within each (the box keeps running,
     /// its noise and bias go on, only the readings are lost). Empty by default.
     pub gaps: Vec<GyroGapConfig>,
+    /// What the `instrument` record states of the noise, as a factor on the truth: its
+    /// white density and bias random walk are the simulated ones times this (1: the
+    /// truth; 0.5: a record that understates the gyro noise by 2×, as EBEX's did).
+    pub stated_noise_factor: f64,
 }
 
 /// A span of flight time with no readings from a gyro box.
@@ -129,6 +133,7 @@ impl Default for GyroBoxConfig {
             magnetic_declination_deg: 150.0,
             lag_known_to_ms: 0.1,
             gaps: Vec::new(),
+            stated_noise_factor: 1.0,
         }
     }
 }
@@ -175,6 +180,15 @@ impl GyroBoxConfig {
             ("bias_max_arcsec_s", self.bias_max_arcsec_s),
             ("lag_known_to_ms", self.lag_known_to_ms),
         ];
+        if !(self.stated_noise_factor.is_finite() && self.stated_noise_factor > 0.0) {
+            return Err(config_error(
+                format!("{prefix}.stated_noise_factor"),
+                format!(
+                    "must be a finite number > 0, not {}",
+                    self.stated_noise_factor
+                ),
+            ));
+        }
         for (name, value) in non_negative {
             if !(value.is_finite() && value >= 0.0) {
                 return Err(config_error(

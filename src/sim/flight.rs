@@ -314,7 +314,9 @@ pub fn draw_records(config: &SimConfig) -> Result<(Vec<DrawnBox>, FlightRecords)
         i.insert(
             gyro_box_key(id, "white_noise_rad_s_per_sqrt_hz"),
             format_f64(if box_config.noise.white_enabled {
-                level * box_config.noise.white_density_rad_s_per_sqrt_hz()
+                box_config.stated_noise_factor
+                    * level
+                    * box_config.noise.white_density_rad_s_per_sqrt_hz()
             } else {
                 0.0
             }),
@@ -330,7 +332,7 @@ pub fn draw_records(config: &SimConfig) -> Result<(Vec<DrawnBox>, FlightRecords)
         if box_config.has_bias() {
             i.insert(
                 gyro_box_key(id, "bias_random_walk_rad_s_per_sqrt_s"),
-                format_f64(matched_bias_random_walk(box_config)),
+                format_f64(box_config.stated_noise_factor * matched_bias_random_walk(box_config)),
             );
         }
         boxes.push(drawn);
@@ -350,11 +352,11 @@ pub fn draw_records(config: &SimConfig) -> Result<(Vec<DrawnBox>, FlightRecords)
         let sc = &config.star_camera;
         records.instrument.insert(
             star_camera_key(camera, "sigma_sky_rad"),
-            format_f64(arcsec_to_rad(sc.sigma_sky_arcsec)),
+            format_f64(sc.stated_sigma_factor * arcsec_to_rad(sc.sigma_sky_arcsec)),
         );
         records.instrument.insert(
             star_camera_key(camera, "sigma_roll_rad"),
-            format_f64(arcsec_to_rad(sc.sigma_roll_arcsec)),
+            format_f64(sc.stated_sigma_factor * arcsec_to_rad(sc.sigma_roll_arcsec)),
         );
     }
     for sensor in CoarseSensor::all_enabled(&config.coarse)? {

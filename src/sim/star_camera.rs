@@ -79,6 +79,10 @@ pub struct StarCameraConfig {
     pub outlier_min_arcmin: f64,
     /// Largest outlier displacement on the sky, ′.
     pub outlier_max_arcmin: f64,
+    /// The σ's the solutions and the `instrument` record state, as a factor on the σ's
+    /// the errors are drawn with (1: the truth; 0.5: solutions that claim half their
+    /// real σ's).
+    pub stated_sigma_factor: f64,
 }
 
 impl Default for StarCameraConfig {
@@ -100,6 +104,7 @@ impl Default for StarCameraConfig {
             outlier_fraction: 0.0,
             outlier_min_arcmin: 1.0,
             outlier_max_arcmin: 10.0,
+            stated_sigma_factor: 1.0,
         }
     }
 }
@@ -114,6 +119,7 @@ impl StarCameraConfig {
         require_in_range(f("min_interval_s"), self.min_interval_s, 0.0, f64::MAX)?;
         require_in_range(f("sigma_sky_arcsec"), self.sigma_sky_arcsec, 0.0, f64::MAX)?;
         require_in_range(f("sigma_spread"), self.sigma_spread, 0.0, 3.0)?;
+        require_positive(f("stated_sigma_factor"), self.stated_sigma_factor)?;
         require_in_range(
             f("sigma_roll_arcsec"),
             self.sigma_roll_arcsec,
@@ -398,11 +404,12 @@ impl StarCameraModel {
             dxdec_rad = size_rad * s;
         }
         let attitude = perturb_on_sky(truth_camera, ddec_rad, dxdec_rad, sigma_roll_rad * z_roll);
+        let stated = config.stated_sigma_factor;
         Solution {
             attitude,
-            sigma_ra_rad: sigma_sky_rad / attitude.dec_rad.cos().max(MIN_COS_DEC),
-            sigma_dec_rad: sigma_sky_rad,
-            sigma_roll_rad,
+            sigma_ra_rad: stated * sigma_sky_rad / attitude.dec_rad.cos().max(MIN_COS_DEC),
+            sigma_dec_rad: stated * sigma_sky_rad,
+            sigma_roll_rad: stated * sigma_roll_rad,
         }
     }
 

@@ -443,7 +443,11 @@ fn evaluate_agrees_with_an_independent_computation_and_the_known_answers() {
     // The UKF estimate is the error process's own σ's; exact innovations give it back
     // through the bins, the fitted law and eq. 4.
     let ukf = r.ukf_estimate.as_ref().expect("ukf").rms_arcsec;
-    let sc = r.star_camera_difference.as_ref().expect("star camera");
+    let sc = r
+        .star_camera_difference
+        .as_ref()
+        .and_then(|s| s.paper_eq4.as_ref())
+        .expect("eq. 4");
     assert!(
         relative(sc.rms.rms_arcsec, ukf) < 0.03,
         "star camera {:.2}″ vs UKF {ukf:.2}″",
@@ -811,7 +815,11 @@ fn six_hour_acceptance(preset: &str, bias_sigma_arcsec_s: f64) {
     let p = r.parent_difference.as_ref().expect("parent");
     assert_eq!(p.rms.n_throws, throws);
     assert!(relative(p.rms.rms_arcsec, want[0]) < 1e-9);
-    let sc = r.star_camera_difference.as_ref().expect("star camera");
+    let sc = r
+        .star_camera_difference
+        .as_ref()
+        .and_then(|s| s.paper_eq4.as_ref())
+        .expect("eq. 4");
     println!("{preset}: {}", r.table());
     assert!(
         relative(sc.rms.rms_arcsec, p.rms.rms_arcsec) < 0.10,
@@ -918,195 +926,251 @@ fn every_figure_of_a_full_noise_hour_is_written_whole() {
     println!("figures in {}", dir.display());
 }
 
-/// The pooled RMS figures of one evaluation, ″.
-#[derive(Copy, Clone)]
-struct Figures {
-    parent: f64,
-    eq4: f64,
-    two_state: f64,
-    six_state: f64,
-    /// The six-state model with the white level pinned at the instrument's.
-    six_state_white_pinned: f64,
-    /// The mismatched model (a Gauss–Markov rate error through the filter's gains),
-    /// white pinned at the instrument's and free.
-    mismatched: f64,
-    mismatched_free: f64,
+/// One 6 h LD flight of issue #16's acceptance: how it is simulated and reconstructed,
+/// and whether its records are wrong.
+struct SixHourFlight {
+    name: &'static str,
+    preset: &'static str,
+    seed: &'static str,
+    /// `simulate --config` (JSON merged over the preset), for a mis-recorded flight.
+    config: Option<&'static str>,
+    calibrate: bool,
+    /// The `instrument` record or the solutions understate the noise: the filter's
+    /// claims must be flagged over-confident.
+    mis_recorded: bool,
 }
 
-/// Simulates 6 h of `preset` (`seed`), reconstructs it with the real filter (`extra`
-/// flags, e.g. `--calibrate`) and evaluates with `--throw-tolerance 5`, all through the
-/// binary.
-fn six_hours_through_the_filter(preset: &str, seed: &str, extra: &[&str]) -> Figures {
+/// Gyros 1.5× noisier than the preset (white 60″/s per sample, the 1/f part with it),
+/// and an `instrument` record that states the preset's levels (`stated_noise_factor`).
+const GYROS_1_5X: &str = r#"{"gyro_box_a": {"noise": {"white_noise_arcsec_s": 60}, "stated_noise_factor": 0.6666666666666666}, "gyro_box_b": {"noise": {"white_noise_arcsec_s": 60}, "stated_noise_factor": 0.6666666666666666}}"#;
+/// The same at 2×.
+const GYROS_2X: &str = r#"{"gyro_box_a": {"noise": {"white_noise_arcsec_s": 80}, "stated_noise_factor": 0.5}, "gyro_box_b": {"noise": {"white_noise_arcsec_s": 80}, "stated_noise_factor": 0.5}}"#;
+/// Solutions (and the record's star-camera σ's) that claim half their real σ's.
+const HALF_SIGMAS: &str = r#"{"star_camera": {"stated_sigma_factor": 0.5}}"#;
+
+/// Issue #16 on one flight, through the binary: simulate 6 h, reconstruct (with
+/// `--calibrate` for full noise), evaluate with `--throw-tolerance 5` with and without
+/// the truth. Asserts: the headline `star_camera_difference.rms_arcsec` is within 10 %
+/// of the parent difference; it is the same number without the truth (it never reads
+/// it); without the truth the filter's claims are flagged over-confident exactly when
+/// the flight is mis-recorded; the paper's eq. 4 is reported beside it and, on the
+/// correctly recorded flights, bounds the parent difference from above.
+///
+/// Measured (this 2-core VM, release build), headline vs parent, the flight-data
+/// verdict's three ratios (UKF/headline, record/measured gyro white, stated/fitted
+/// solution σ):
+///
+/// | flight | parent | headline | eq. 4 | UKF | ratios | verdict |
+/// |---|---|---|---|---|---|---|
+/// | white noise, seed 4 | 10.40″ | 10.66″ (+2.5 %) | 11.40″ | 10.65″ | 1.00, 1.00, 1.13 | consistent |
+/// | white noise, seed 5 | 10.54″ | 10.79″ (+2.4 %) | 11.60″ | 10.68″ | 0.99, 1.00, 0.99 | consistent |
+/// | full noise, seed 4 | 11.48″ | 11.45″ (−0.3 %) | 16.55″ | 11.32″ | 0.99, 1.01, 1.12 | consistent |
+/// | full noise, seed 5 | 12.14″ | 12.09″ (−0.4 %) | 17.80″ | 11.40″ | 0.94, 1.01, 0.96 | consistent |
+/// | gyros 1.5× the record, seed 4 | 16.92″ | 16.75″ (−1.0 %) | 21.30″ | 11.32″ | 0.68, 0.67, 1.19 | over-confident |
+/// | gyros 2× the record, seed 4 | 22.22″ | 21.80″ (−1.9 %) | 28.31″ | 11.32″ | 0.52, 0.50, 1.19 | over-confident |
+/// | solutions claim half σ, seed 4 | 11.70″ | 11.60″ (−0.9 %) | 18.12″ | 11.16″ | 0.96, 1.01, 0.55 | over-confident |
+///
+/// Cost: each flight is simulated once (≈ 30 s white noise, 65–90 s full noise),
+/// reconstructed once (6–50 s) and evaluated twice (≈ 10 s each).
+fn headline_acceptance(f: &SixHourFlight) {
     let dir = temp_dir();
     let path = |name: &str| dir.path().join(name).to_str().expect("utf-8").to_string();
-    let (flight, recon, json) = (path("flight.mcap"), path("recon.mcap"), path("eval.json"));
+    let (flight, recon) = (path("flight.mcap"), path("recon.mcap"));
     let run = |args: &[&str]| {
         let out = gyrostar(args);
         assert!(
             out.status.success(),
-            "gyrostar {args:?}: {}",
+            "{}: gyrostar {args:?}: {}",
+            f.name,
             String::from_utf8_lossy(&out.stderr)
         );
         out
     };
-    run(&[
+    let mut simulate = vec![
         "simulate",
         "--preset",
-        preset,
+        f.preset,
         "--duration",
         "6h",
         "--seed",
-        seed,
+        f.seed,
         "-o",
         &flight,
-    ]);
+    ];
+    let config = path("config.json");
+    if let Some(json) = f.config {
+        std::fs::write(&config, json).expect("config");
+        simulate.extend(["--config", config.as_str()]);
+    }
+    run(&simulate);
     let mut reconstruct = vec!["reconstruct", flight.as_str(), "-o", recon.as_str()];
-    reconstruct.extend_from_slice(extra);
+    if f.calibrate {
+        reconstruct.push("--calibrate");
+    }
     run(&reconstruct);
-    let out = run(&[
-        "evaluate",
-        &recon,
-        "--truth",
-        &flight,
-        "--throw-tolerance",
-        "5",
-        "--json",
-        &json,
-    ]);
-    println!("{preset}:\n{}", String::from_utf8_lossy(&out.stdout));
-    let report: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(&json).expect("report")).expect("json");
-    let f = |v: &serde_json::Value| v.as_f64().expect("a number");
-    let sc = &report["star_camera_difference"];
-    Figures {
-        parent: f(&report["parent_difference"]["rms_arcsec"]),
-        eq4: f(&sc["rms_arcsec"]),
-        two_state: f(&sc["two_state"]["rms_arcsec"]),
-        six_state: f(&sc["six_state"]["rms_arcsec"]),
-        six_state_white_pinned: f(&sc["six_state"]["white_from_instrument"]["rms_arcsec"]),
-        mismatched: f(&sc["six_state"]["mismatched"]["rms_arcsec"]),
-        mismatched_free: f(&sc["six_state"]["mismatched_free"]["rms_arcsec"]),
-    }
-}
-
-/// Issue #5's 10 % on the six-state estimates (`star_camera_difference.six_state`),
-/// which combine the residuals' model as `reconstruct` averages. Measured (6 h, ±5 s,
-/// 247 / 206 / 247 / 206 throws; white noise seeds 4, 5, full noise calibrated seeds
-/// 4, 5; parent 10.40″, 10.54″, 11.48″, 12.14″):
-///
-/// - through the filter's gains, white pinned (`six_state.mismatched`): 10.65″
-///   (+2.3 %), 10.81″ (+2.5 %), 11.49″ (+0.1 %), 12.17″ (+0.3 %) (full noise seed 6,
-///   not run here: +1.5 %);
-/// - the same with the white level free (`mismatched_free`, an ill-determined fit):
-///   10.93″ (+5.1 %), 11.00″ (+4.3 %), 11.59″ (+0.9 %), 11.80″ (−2.8 %) (seed 6:
-///   −7.6 %); asserted within 12 %;
-/// - the six-state model with the white level pinned (`white_from_instrument`): 10.65″
-///   (+2.4 %), 10.69″ (+1.3 %), 11.14″ (−3.0 %), 11.16″ (−8.1 %);
-/// - the free six-state fit (`six_state`): 10.67″ (+2.6 %), 10.79″ (+2.4 %), 12.60″
-///   (+9.7 %), 13.40″ (+10.4 %): it does NOT meet 10 % on full-noise seed 5, so what
-///   is asserted for it is the 12 % that all four flights meet.
-fn assert_six_state_within_10_percent(preset: &str, figures: &Figures) {
-    let Figures {
-        parent,
-        six_state,
-        six_state_white_pinned,
-        mismatched,
-        mismatched_free,
-        ..
-    } = *figures;
-    for (name, value, bound) in [
-        ("six-state", six_state, 0.12),
-        ("six-state, white pinned", six_state_white_pinned, 0.10),
-        ("through the filter's gains", mismatched, 0.10),
-        // Ill-determined (one axis's white level at its floor on most flights; seed 5
-        // moved between −2.8 % and +8.5 % with the optimiser's starts): the 12 % margin.
-        (
-            "through the filter's gains, white free",
-            mismatched_free,
-            0.12,
-        ),
-    ] {
+    let evaluate = |truth: bool| {
+        let json = path(if truth { "truth.json" } else { "flight.json" });
+        let mut args = vec![
+            "evaluate",
+            recon.as_str(),
+            "--throw-tolerance",
+            "5",
+            "--json",
+            json.as_str(),
+        ];
+        if truth {
+            args.extend(["--truth", flight.as_str()]);
+        }
+        let out = run(&args);
+        println!(
+            "{} ({}):\n{}",
+            f.name,
+            if truth {
+                "with the truth"
+            } else {
+                "flight data"
+            },
+            String::from_utf8_lossy(&out.stdout)
+        );
+        let report: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(&json).expect("report")).expect("json");
+        report
+    };
+    let (with_truth, flight_only) = (evaluate(true), evaluate(false));
+    let number = |r: &serde_json::Value, pointer: &str| {
+        r.pointer(pointer)
+            .and_then(|v| v.as_f64())
+            .unwrap_or_else(|| panic!("{}: no {pointer}", f.name))
+    };
+    let parent = number(&with_truth, "/parent_difference/rms_arcsec");
+    let headline = number(&with_truth, "/star_camera_difference/rms_arcsec");
+    let eq4 = number(&with_truth, "/star_camera_difference/paper_eq4/rms_arcsec");
+    assert!(
+        relative(headline, parent) < 0.10,
+        "{}: headline {headline:.2}″ vs parent difference {parent:.2}″",
+        f.name
+    );
+    assert_eq!(
+        headline,
+        number(&flight_only, "/star_camera_difference/rms_arcsec"),
+        "{}: the headline moved with --truth",
+        f.name
+    );
+    assert_eq!(
+        with_truth["star_camera_difference"]["held"]["white_noise_from"], "gyro_spectrum",
+        "{}",
+        f.name
+    );
+    let verdict = &flight_only["consistency"]["flight"]["verdict"];
+    let want = if f.mis_recorded {
+        "over-confident"
+    } else {
+        "consistent"
+    };
+    assert_eq!(verdict, want, "{}: {}", f.name, flight_only["consistency"]);
+    assert_eq!(
+        flight_only["consistency"]["measured_from"], "star_camera_difference",
+        "{}",
+        f.name
+    );
+    if !f.mis_recorded {
         assert!(
-            relative(value, parent) < bound,
-            "{preset}: {name} {value:.2}″ vs parent difference {parent:.2}″"
+            eq4 >= parent,
+            "{}: eq. 4 {eq4:.2}″ below the parent difference {parent:.2}″",
+            f.name
         );
     }
 }
 
-/// Issue #5 on the real filter, white noise. Measured on seed 4: parent 10.40″, eq. 4
-/// 11.40″ (+9.6 %), two-state 11.29″ (+8.5 %); on seed 5: 10.54″, 11.60″ (+10.1 %),
-/// 11.57″ (+9.8 %). The excess is systematic (≈ +5 % the roll coupling eq. 4 cannot
-/// see, ≈ +4 % the growth law), so the issue's 10 % sits at its edge and is not what
-/// this asserts: it asserts the 12 % both seeds meet, and that the method overestimates
-/// (an estimate below the parent difference would mean the residuals lost error).
 #[test]
-#[ignore = "acceptance: 6 h white-noise flight through simulate, reconstruct, evaluate"]
-fn six_hours_white_noise_through_the_filter_star_camera_within_12_percent() {
-    let figures = six_hours_through_the_filter("white-noise", "4", &[]);
-    let Figures {
-        parent,
-        eq4,
-        two_state,
-        ..
-    } = figures;
-    for (name, value) in [("eq. 4", eq4), ("two-state", two_state)] {
-        assert!(
-            value >= parent && relative(value, parent) < 0.12,
-            "{name} {value:.2}″ vs parent difference {parent:.2}″"
-        );
-    }
-    assert_six_state_within_10_percent("white noise, seed 4", &figures);
+#[ignore = "acceptance (#16): 6 h white-noise flight (seed 4): simulate, reconstruct, evaluate twice, ≈ 1 min"]
+fn six_hours_white_noise_seed_4_headline_within_10_percent() {
+    headline_acceptance(&SixHourFlight {
+        name: "white noise, seed 4",
+        preset: "white-noise",
+        seed: "4",
+        config: None,
+        calibrate: false,
+        mis_recorded: false,
+    });
 }
 
-/// The six-state estimate on a second white-noise seed.
 #[test]
-#[ignore = "acceptance: 6 h white-noise flight (seed 5) through simulate, reconstruct, evaluate"]
-fn six_hours_white_noise_seed_5_six_state_within_10_percent() {
-    let figures = six_hours_through_the_filter("white-noise", "5", &[]);
-    assert_six_state_within_10_percent("white noise, seed 5", &figures);
+#[ignore = "acceptance (#16): 6 h white-noise flight (seed 5): simulate, reconstruct, evaluate twice, ≈ 1 min"]
+fn six_hours_white_noise_seed_5_headline_within_10_percent() {
+    headline_acceptance(&SixHourFlight {
+        name: "white noise, seed 5",
+        preset: "white-noise",
+        seed: "5",
+        config: None,
+        calibrate: false,
+        mis_recorded: false,
+    });
 }
 
-/// Issue #5 on the real filter, full noise, calibrated. Eq. 4 does NOT reach 10 % (seed 4,
-/// measured: parent 11.48″, eq. 4 16.55″, two-state 15.61″): `reconstruct` averages the
-/// full state and uses the roll–cross-Dec correlation, which eq. 4 of two independent
-/// angle errors cannot see even with the true curves (14.17″; examples/
-/// star_camera_diagnostic.rs). Asserted: both are upper bounds of the parent difference,
-/// the two-state one the tighter; and the six-state estimates, which model what eq. 4
-/// cannot: through the filter's gains within 10 % (11.49″, +0.1 %), the free six-state
-/// fit within 12 % (12.60″, +9.7 %; seed 5 is +10.4 %, so 10 % is not asserted on it).
 #[test]
-#[ignore = "acceptance: 6 h full-noise flight through simulate, reconstruct --calibrate, evaluate"]
-fn six_hours_full_noise_through_the_filter_star_camera_is_a_conservative_bound() {
-    assert_full_noise_bounds("4");
-}
-/// What both full-noise acceptance runs assert, for one seed: the six-state estimates
-/// ([`assert_six_state_within_10_percent`]), and eq. 4 ≥ two-state ≥ parent difference.
-fn assert_full_noise_bounds(seed: &str) {
-    let figures = six_hours_through_the_filter("full-noise", seed, &["--calibrate"]);
-    let Figures {
-        parent,
-        eq4,
-        two_state,
-        ..
-    } = figures;
-    assert_six_state_within_10_percent(&format!("full noise, seed {seed}, calibrated"), &figures);
-    assert!(
-        two_state >= parent,
-        "two-state {two_state:.2}″ vs {parent:.2}″"
-    );
-    assert!(
-        eq4 >= two_state,
-        "eq. 4 {eq4:.2}″ vs two-state {two_state:.2}″"
-    );
+#[ignore = "acceptance (#16): 6 h full-noise flight (seed 4): simulate, reconstruct --calibrate, evaluate twice, ≈ 2.5 min"]
+fn six_hours_full_noise_seed_4_headline_within_10_percent() {
+    headline_acceptance(&SixHourFlight {
+        name: "full noise, seed 4",
+        preset: "full-noise",
+        seed: "4",
+        config: None,
+        calibrate: true,
+        mis_recorded: false,
+    });
 }
 
-/// The same on a second full-noise seed (measured: parent 12.14″, eq. 4 17.80″,
-/// two-state 16.67″; the six-state estimates as in [`assert_six_state_within_10_percent`]),
-/// so that what is asserted on full noise holds on both seeds.
 #[test]
-#[ignore = "acceptance: 6 h full-noise flight (seed 5) through simulate, reconstruct --calibrate, evaluate"]
-fn six_hours_full_noise_seed_5_star_camera_is_a_conservative_bound() {
-    assert_full_noise_bounds("5");
+#[ignore = "acceptance (#16): 6 h full-noise flight (seed 5): simulate, reconstruct --calibrate, evaluate twice, ≈ 2.5 min"]
+fn six_hours_full_noise_seed_5_headline_within_10_percent() {
+    headline_acceptance(&SixHourFlight {
+        name: "full noise, seed 5",
+        preset: "full-noise",
+        seed: "5",
+        config: None,
+        calibrate: true,
+        mis_recorded: false,
+    });
+}
+
+#[test]
+#[ignore = "acceptance (#16): 6 h full-noise flight, gyros 1.5× noisier than the record: simulate, reconstruct --calibrate, evaluate twice, ≈ 3 min"]
+fn six_hours_record_understating_the_gyros_1_5x_headline_and_flag() {
+    headline_acceptance(&SixHourFlight {
+        name: "gyros 1.5× the record, seed 4",
+        preset: "full-noise",
+        seed: "4",
+        config: Some(GYROS_1_5X),
+        calibrate: true,
+        mis_recorded: true,
+    });
+}
+
+#[test]
+#[ignore = "acceptance (#16): 6 h full-noise flight, gyros 2× noisier than the record: simulate, reconstruct --calibrate, evaluate twice, ≈ 3 min"]
+fn six_hours_record_understating_the_gyros_2x_headline_and_flag() {
+    headline_acceptance(&SixHourFlight {
+        name: "gyros 2× the record, seed 4",
+        preset: "full-noise",
+        seed: "4",
+        config: Some(GYROS_2X),
+        calibrate: true,
+        mis_recorded: true,
+    });
+}
+
+#[test]
+#[ignore = "acceptance (#16): 6 h full-noise flight whose solutions claim half their σ's: simulate, reconstruct --calibrate, evaluate twice, ≈ 2.5 min"]
+fn six_hours_solutions_claiming_half_their_sigmas_headline_and_flag() {
+    headline_acceptance(&SixHourFlight {
+        name: "solutions claim half σ, seed 4",
+        preset: "full-noise",
+        seed: "4",
+        config: Some(HALF_SIGMAS),
+        calibrate: true,
+        mis_recorded: true,
+    });
 }
 
 /// The six-state model is the reconstruction's own error model: run at the noise levels

@@ -4,7 +4,7 @@
 //! One implementation for both test tiers: `sim::noise`'s unit tests declare it as a
 //! `#[cfg(test)]` module, and the integration tests compile this same file into their
 //! binary (`#[path]` in `tests/integration/main.rs`). So it names only what both crates
-//! see under the same path: `rustfft` (a dev-dependency), `nalgebra`, and the crate's one
+//! see under the same path: `rustfft`, `nalgebra`, and the crate's one
 //! Levenberg–Marquardt as `crate::calib::lm` — the library's own path, which the
 //! integration binary provides by importing `gyrostar::calib` at its root.
 
