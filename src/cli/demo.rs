@@ -113,6 +113,7 @@ pub fn run_demo(args: &Args) -> Result<()> {
     evaluate::run(&evaluate::Args {
         recon,
         truth: Some(flight),
+        flight: None,
         throw_s: 40.0,
         throw_tolerance_s: 5.0,
         warm_up_s: 120.0,

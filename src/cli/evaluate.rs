@@ -2,7 +2,7 @@
 //! theory of appendices A–B and a consistency check.
 //!
 //! ```text
-//! gyrostar evaluate RECON.mcap [--truth FLIGHT.mcap] [--throw 40] [--throw-tolerance 1]
+//! gyrostar evaluate RECON.mcap [--truth FLIGHT.mcap | --flight FLIGHT.mcap] [--throw 40] [--throw-tolerance 1]
 //!     [--warm-up 120] [--json REPORT.json] [--plots DIR] [-o EVAL.mcap]
 //! ```
 //!
@@ -30,6 +30,11 @@ pub struct Args {
     /// The simulated flight (`/truth/attitude` at the same log times): the parent difference.
     #[arg(long)]
     pub truth: Option<PathBuf>,
+    /// The flight log RECON.mcap was reconstructed from, for its solutions' own σ's and
+    /// its `instrument` record, without reading any truth in it (`--truth` serves as
+    /// it too).
+    #[arg(long, conflicts_with = "truth")]
+    pub flight: Option<PathBuf>,
     /// Nominal throw length, s.
     #[arg(long = "throw", default_value_t = 40.0)]
     pub throw_s: f64,
@@ -71,6 +76,7 @@ impl Args {
         EvaluateRequest {
             recon: self.recon.clone(),
             truth: self.truth.clone(),
+            flight: self.flight.clone(),
             throw_s: self.throw_s,
             throw_tolerance_s: self.throw_tolerance_s,
             warm_up_s: self.warm_up_s,

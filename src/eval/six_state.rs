@@ -419,15 +419,6 @@ const LN_Q: (f64, f64) = (
     6.907_755_278_982_137 + LN_ARCSEC2,
 );
 
-fn clamp_params(x: &[f64; 6]) -> [f64; 6] {
-    let mut y = *x;
-    for (i, v) in y.iter_mut().enumerate() {
-        let (lo, hi) = if i < 3 { LN_A } else { LN_Q };
-        *v = v.clamp(lo, hi);
-    }
-    y
-}
-
 /// Nelder–Mead on `f` from `start` with initial steps `step` (standard coefficients),
 /// until the simplex's values agree to `tolerance` or `max_evaluations`. Returns the best
 /// point, its value and the evaluations used.
@@ -524,147 +515,6 @@ pub struct SixStateDifference {
     pub n_residuals: usize,
     pub n_throws: usize,
     pub n_samples: usize,
-}
-
-/// The model fitted to `solutions`: the parameters (log), the NLL and evaluations.
-fn fit(solutions: &[Solution], intervals: &[Interval]) -> ([f64; 6], f64, usize) {
-    let theta = |x: &[f64; 6]| {
-        let x = clamp_params(x);
-        x.map(f64::exp)
-    };
-    let mut nll = |x: &[f64; 6]| passes(solutions, intervals, &theta(x)).nll;
-    // The best isotropic law on a 13 × 13 grid, then all six free.
-    const N: usize = 13;
-    let at = |r: (f64, f64), k: usize| r.0 + (r.1 - r.0) * k as f64 / (N - 1) as f64;
-    let (mut best, mut best_value, mut evaluations) = ([0.0; 6], f64::INFINITY, 0);
-    for i in 0..N {
-        for j in 0..N {
-            let (u, v) = (at(LN_A, i), at(LN_Q, j));
-            let x = [u, u, u, v, v, v];
-            let value = nll(&x);
-            evaluations += 1;
-            if value < best_value {
-                (best, best_value) = (x, value);
-            }
-        }
-    }
-    // Cycles of Nelder–Mead restarts from the best point with shrinking simplices and
-    // a scan of each parameter alone over its whole range, until a cycle no longer
-    // improves the likelihood. One Nelder–Mead run stalls on the ridges where a white
-    // and a drifting term trade, or where a term goes to its bound (measured on a 6 h
-    // white-noise flight: ΔNLL 2.0 left after two runs, the estimate 2.6 % higher).
-    let grid = |k: usize, i: usize| at(if k < 3 { LN_A } else { LN_Q }, i);
-    let (best, best_value, used) =
-        refine(&mut nll, (best, best_value), 3000, N, grid, clamp_params);
-    (best, best_value, evaluations + used)
-}
-
-/// Cycles of Nelder–Mead restarts from the best point with shrinking simplices (steps 1,
-/// 0.3, 0.1; at most `max_evaluations` each; an accepted point passes through `tidy`)
-/// and a scan of each parameter alone over `grid(k, 0..n)`, until a cycle improves the
-/// NLL by less than 1e-6 (at most 8 cycles); with the evaluations used.
-fn refine<const D: usize>(
-    nll: &mut dyn FnMut(&[f64; D]) -> f64,
-    (mut best, mut best_value): ([f64; D], f64),
-    max_evaluations: usize,
-    n: usize,
-    grid: impl Fn(usize, usize) -> f64,
-    tidy: impl Fn(&[f64; D]) -> [f64; D],
-) -> ([f64; D], f64, usize) {
-    let mut evaluations = 0;
-    for _ in 0..8 {
-        let before = best_value;
-        for step in [1.0, 0.3, 0.1] {
-            let (x, value, used) = nelder_mead(nll, best, step, max_evaluations, 1e-7);
-            evaluations += used;
-            if value < best_value {
-                (best, best_value) = (tidy(&x), value);
-            }
-        }
-        for k in 0..D {
-            for i in 0..n {
-                let mut x = best;
-                x[k] = grid(k, i);
-                let value = nll(&x);
-                evaluations += 1;
-                if value < best_value {
-                    (best, best_value) = (x, value);
-                }
-            }
-        }
-        if before - best_value < 1e-6 {
-            break;
-        }
-    }
-    (best, best_value, evaluations)
-}
-
-/// The model fitted with the white level pinned at `a` rad²/s on every axis: the rate
-/// random walks alone free (a grid of the isotropic law, then the same cycles).
-fn fit_drift(solutions: &[Solution], intervals: &[Interval], a: f64) -> ([f64; 6], f64, usize) {
-    let ln_a = a.ln();
-    let full = |x: &[f64; 3]| clamp_params(&[ln_a, ln_a, ln_a, x[0], x[1], x[2]]);
-    let mut nll = |x: &[f64; 3]| passes(solutions, intervals, &full(x).map(f64::exp)).nll;
-    const N: usize = 25;
-    let at = |k: usize| LN_Q.0 + (LN_Q.1 - LN_Q.0) * k as f64 / (N - 1) as f64;
-    let (mut best, mut best_value, mut evaluations) = ([0.0; 3], f64::INFINITY, 0);
-    for i in 0..N {
-        let x = [at(i); 3];
-        let value = nll(&x);
-        evaluations += 1;
-        if value < best_value {
-            (best, best_value) = (x, value);
-        }
-    }
-    let (best, best_value, used) =
-        refine(&mut nll, (best, best_value), 2000, N, |_, i| at(i), |x| *x);
-    (full(&best), best_value, evaluations + used)
-}
-
-/// [`six_state_difference`] with the white level pinned at the instrument's (`a`
-/// rad²/s: the gyro white noise of the instrument record, its density squared `d²`, i.e.
-/// `σ²·Δt` for a per-sample σ at the interval Δt);
-/// the residuals then fit only the rate random walks. On the LD motion the residuals,
-/// which sit near the turnarounds, hardly tell a white term from a drifting one (on the
-/// full-noise flights the free fit is preferred by a log-likelihood of only 1.7–3.5, yet
-/// the split moves the estimate by 12–18 %): a white level measured on the ground
-/// (fig. 3) removes that freedom. Reported beside the free fit, not instead of it.
-pub fn six_state_with_white(
-    residual_times: &[Timestamp],
-    raw: &[ResidualSample],
-    counted: &[ResidualSample],
-    sample_times: &[Timestamp],
-    attitudes: &[Attitude],
-    throws: &[Throw],
-    a_rad2_per_s: f64,
-) -> Option<SixStateDifference> {
-    if !(a_rad2_per_s.is_finite() && a_rad2_per_s > 0.0) || throws.is_empty() {
-        return None;
-    }
-    let model = Model::new(residual_times, raw, counted, sample_times, attitudes)?;
-    let (x, nll, evaluations) = fit_drift(&model.solutions, &model.intervals, a_rad2_per_s);
-    model.combine(x.map(f64::exp), nll, evaluations, throws)
-}
-
-/// Fits the model to the residuals and averages its full-state combination over the
-/// samples of `throws`. `raw` are the residuals as the filter wrote them (a missing
-/// forward residual marks a pass start), `counted` with the warm-up left out, both at
-/// `residual_times`; `attitudes` the reconstruction at `sample_times`. None without
-/// roll residuals and σ's on every residual counted, or without throws.
-pub fn six_state_difference(
-    residual_times: &[Timestamp],
-    raw: &[ResidualSample],
-    counted: &[ResidualSample],
-    sample_times: &[Timestamp],
-    attitudes: &[Attitude],
-    throws: &[Throw],
-) -> Option<SixStateDifference> {
-    let model = Model::new(residual_times, raw, counted, sample_times, attitudes)?;
-    if throws.is_empty() {
-        return None;
-    }
-    let (x, nll, evaluations) = fit(&model.solutions, &model.intervals);
-    model.combine(x.map(f64::exp), nll, evaluations, throws)
 }
 
 /// The same model with given noise levels instead of fitted ones (`a` rad²/s and `q`
@@ -1323,35 +1173,34 @@ pub fn six_state_mismatched(
     let (gains, nominal) = filter_of(&model, nominal_a, nominal_q)?;
     let pieces = pieces_of(&model);
     let ln_a = white_a.ln().clamp(LN_A.0, LN_A.1);
-    // y: ln q (3), ln s (3), ln of the solutions' variance scale.
-    let theta_of = |y: &[f64; 7]| {
-        let mut x = [ln_a, ln_a, ln_a, y[0], y[1], y[2], y[3], y[4], y[5]];
-        for (i, v) in x.iter_mut().enumerate().skip(3) {
-            let (lo, hi) = if i < 6 { LN_Q } else { LN_S };
-            *v = v.clamp(lo, hi);
-        }
+    // y: ln q, ln s (the same on the three camera axes), ln of the solutions' variance
+    // scale.
+    let theta_of = |y: &[f64; 3]| {
+        let q = y[0].clamp(LN_Q.0, LN_Q.1);
+        let g = y[1].clamp(LN_S.0, LN_S.1);
+        let x = [ln_a, ln_a, ln_a, q, q, q, g, g, g];
         (
             x.map(f64::exp),
-            y[6].clamp(LN_R_SCALE.0, LN_R_SCALE.1).exp(),
+            y[2].clamp(LN_R_SCALE.0, LN_R_SCALE.1).exp(),
         )
     };
     const N: usize = 9;
     let at = |r: (f64, f64), k: usize| r.0 + (r.1 - r.0) * k as f64 / (N - 1) as f64;
     let ln_q_own = nominal[3].max(1e-30).ln().clamp(LN_Q.0, LN_Q.1);
-    let fits: Vec<(Tau, [f64; 7], f64, usize)> = TAU_GRID_S
+    let fits: Vec<(Tau, [f64; 3], f64, usize)> = TAU_GRID_S
         .par_iter()
         .map(|&tau_s| {
             let tau = tau_intervals(&model, &pieces, tau_s);
             let mut evaluations = 0;
-            let mut value = |y: &[f64; 7]| {
+            let mut value = |y: &[f64; 3]| {
                 evaluations += 1;
                 let (theta, r_scale) = theta_of(y);
                 passes9(&model.solutions, &gains, &tau, &theta, r_scale).nll
             };
-            // The start: the best isotropic (q, s) on a grid, and the filter's own drift
-            // with the best isotropic Gauss–Markov level, at the stated σ's.
-            let mut start = ([0.0; 7], f64::INFINITY);
-            let mut consider = |y: [f64; 7], value: &mut dyn FnMut(&[f64; 7]) -> f64| {
+            // The start: the best (q, s) on a grid and the filter's own drift with the
+            // best Gauss–Markov level, at the stated σ's.
+            let mut start = ([0.0; 3], f64::INFINITY);
+            let mut consider = |y: [f64; 3], value: &mut dyn FnMut(&[f64; 3]) -> f64| {
                 let f = value(&y);
                 if f < start.1 {
                     start = (y, f);
@@ -1359,13 +1208,11 @@ pub fn six_state_mismatched(
             };
             for i in 0..N {
                 for j in 0..N {
-                    let (u, v) = (at(LN_Q, i), at(LN_S, j));
-                    consider([u, u, u, v, v, v, 0.0], &mut value);
+                    consider([at(LN_Q, i), at(LN_S, j), 0.0], &mut value);
                 }
             }
             for j in 0..N {
-                let v = at(LN_S, j);
-                consider([ln_q_own, ln_q_own, ln_q_own, v, v, v, 0.0], &mut value);
+                consider([ln_q_own, at(LN_S, j), 0.0], &mut value);
             }
             let (y, v, _) = minimise(&mut value, start.0);
             let best = if v < start.1 {
@@ -1902,9 +1749,11 @@ mod tests {
     #[test]
     fn white_noise_at_a_fixed_attitude_fits_and_combines_to_appendix_a() {
         // σθ0 = 0.4″ at 20 Hz (a = σθ0²·f), σsc 1.5″, roll 48″: the boresight does
-        // not move, so the pointing decouples from the roll; with no drift the fit
-        // finds a and the full-state combination is appendix A for the samples of
-        // the middle throws.
+        // not move, so the pointing decouples from the roll; with no drift, the white
+        // level held at the true one and the filter's own gains those of the residuals'
+        // model, the fit finds no drift, no Gauss–Markov term and the solutions' σ's as
+        // stated, and the combination is appendix A for the samples of the middle
+        // throws.
         let rate = 20.0;
         let sigma_theta0 = arcsec_to_rad(0.4 * (100.16_f64 / rate).sqrt());
         let a = sigma_theta0 * sigma_theta0 * rate;
@@ -1919,44 +1768,29 @@ mod tests {
                 length_s: 40.0,
             })
             .collect();
-        let six = six_state_difference(
-            &times, &residuals, &residuals, &samples, &attitudes, &throws,
-        )
-        .expect("estimate");
+        let headline = |white: f64| {
+            six_state_mismatched(
+                &times,
+                &residuals,
+                &residuals,
+                &samples,
+                &attitudes,
+                &throws,
+                white,
+                WhiteSource::Given,
+                a,
+                Some(0.0),
+            )
+        };
+        let six = headline(a).expect("estimate");
         assert_eq!(six.n_throws, 80);
         assert_eq!(six.n_residuals, 2 * (n - 1));
-        // The two pointing axes are fitted to a few per cent (the roll axis's noise
-        // hides under the 48″ solutions).
-        let p = attitudes[0].boresight();
-        for (m, value) in six.a_rad2_per_s.iter().enumerate() {
-            let mut e = Vector3::zeros();
-            e[m] = 1.0;
-            let along_boresight = (attitudes[0].equatorial_from_camera() * e).dot(&p).abs();
-            if along_boresight < 0.5 {
-                assert_relative_eq!(*value, a, max_relative = 0.05);
-            }
-        }
-        let want = appendix_a_rms_rad(40.0 * rate, sigma_theta0, sc);
-        assert_relative_eq!(six.rms.pooled_rad, want, max_relative = 0.03);
-        assert_relative_eq!(six.rms_angles_only.pooled_rad, want, max_relative = 0.03);
-        // With the white level pinned at the true one the drift fitted is nil and the
-        // figure appendix A to the same few per mille as the model itself.
-        let pinned = six_state_with_white(
-            &times, &residuals, &residuals, &samples, &attitudes, &throws, a,
-        )
-        .expect("estimate");
-        for value in pinned.a_rad2_per_s {
+        for value in six.a_rad2_per_s {
             assert_relative_eq!(value, a, max_relative = 1e-12);
         }
-        for q in pinned.q_rad2_per_s3 {
-            assert!(q * 40.0 * 40.0 / 3.0 < 1e-3 * a, "q {q}");
-        }
-        assert_relative_eq!(pinned.rms.pooled_rad, want, max_relative = 0.005);
-        assert!(
-            six_state_with_white(
-                &times, &residuals, &residuals, &samples, &attitudes, &throws, 0.0
-            )
-            .is_none()
-        );
+        assert_relative_eq!(six.sigma_scale, 1.0, max_relative = 0.05);
+        let want = appendix_a_rms_rad(40.0 * rate, sigma_theta0, sc);
+        assert_relative_eq!(six.rms.pooled_rad, want, max_relative = 0.01);
+        assert!(headline(0.0).is_none());
     }
 }

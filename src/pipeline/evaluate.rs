@@ -2,14 +2,16 @@
 //! theory of appendices A–B and a consistency check.
 //!
 //! ```text
-//! gyrostar evaluate RECON.mcap [--truth FLIGHT.mcap] [--throw 40] [--throw-tolerance 1]
-//!     [--warm-up 120] [--json REPORT.json] [--plots DIR] [-o EVAL.mcap]
+//! gyrostar evaluate RECON.mcap [--truth FLIGHT.mcap | --flight FLIGHT.mcap] [--throw 40]
+//!     [--throw-tolerance 1] [--warm-up 120] [--json REPORT.json] [--plots DIR] [-o EVAL.mcap]
 //! ```
 //!
 //! RECON.mcap holds `/reconstruction/attitude` at every gyro sample and
-//! `/reconstruction/residuals`; FLIGHT.mcap (simulations) `/truth/attitude` at the same log
-//! times and the `instrument` record. Without `--truth` the instrument is looked for in
-//! RECON.mcap. Samples are matched by log time exactly. What cannot be computed is said
+//! `/reconstruction/residuals`; FLIGHT.mcap the solutions (their own σ's) and the
+//! `instrument` record, and with `--truth` (simulations) `/truth/attitude` at the same
+//! log times. `--flight` reads the flight log without its truth (what a team has of a
+//! real flight). Without either the instrument is looked for in RECON.mcap and the
+//! solutions' σ's are the instrument's. Samples are matched by log time exactly. What cannot be computed is said
 //! in the report's `unavailable`.
 //!
 //! The inputs' log times are audited first (`audit_inputs`, docs/channels.md "Time"): a
@@ -60,6 +62,9 @@ pub struct EvaluateRequest {
     pub recon: PathBuf,
     /// The simulated flight (`/truth/attitude` at the same log times): the parent difference.
     pub truth: Option<PathBuf>,
+    /// The flight log, read for its solutions and `instrument` record only (`truth`
+    /// serves as it when given).
+    pub flight: Option<PathBuf>,
     /// Nominal throw length, s.
     pub throw_s: f64,
     /// Accepted deviation from it, s (±5 s suits the LD motion's uneven turnarounds).
@@ -304,16 +309,21 @@ fn read_residuals(log: &LogFile) -> Result<(Vec<(Timestamp, ResidualMsg)>, usize
 }
 
 /// The truth at exactly the reconstruction's sample times.
+fn read_truth(flight: &LogFile) -> Result<Vec<crate::io::Stamped<AttitudeMsg>>> {
+    flight.require_topic::<AttitudeMsg>(
+        topics::TRUTH_ATTITUDE,
+        "the parent attitude a simulation writes at every gyro sample",
+    )
+}
+
+/// The parent at each of `sample_times`, from `truth` (FLIGHT.mcap's `/truth/attitude`).
 fn align_truth(
     sample_times: &[Timestamp],
+    truth: &[crate::io::Stamped<AttitudeMsg>],
     flight: &LogFile,
     recon: &Path,
 ) -> Result<Vec<Attitude>> {
     let topic = topics::TRUTH_ATTITUDE;
-    let truth = flight.require_topic::<AttitudeMsg>(
-        topic,
-        "the parent attitude a simulation writes at every gyro sample",
-    )?;
     let mut out = Vec::with_capacity(sample_times.len());
     let mut j = 0;
     for &t in sample_times {
@@ -459,24 +469,35 @@ pub fn load(args: &EvaluateRequest) -> Result<Loaded> {
     let recon = LogFile::open(&args.recon)?;
     let flight = args.truth.as_deref().map(LogFile::open).transpose()?;
     audit_inputs(&recon, flight.as_ref())?;
+    // The flight log for its solutions and records: the truth's, or `--flight`'s.
+    let flight_log = match (&flight, &args.flight) {
+        (None, Some(path)) => Some(LogFile::open(path)?),
+        _ => None,
+    };
     let mut context = ReportContext {
         reconstruction: file_name(&args.recon),
         truth: args.truth.as_deref().map(file_name),
         gyro_box: args.gyro_box.to_string(),
         ..ReportContext::default()
     };
-    let (sample_times, reconstruction, sigmas) = read_reconstruction(&recon)?;
-    let (residual_messages, rejected) = read_residuals(&recon)?;
+    // The two logs are read at once (the truth is most of FLIGHT.mcap's reading).
+    let (read, truth_messages) = rayon::join(
+        || -> Result<_> { Ok((read_reconstruction(&recon)?, read_residuals(&recon)?)) },
+        || flight.as_ref().map(read_truth).transpose(),
+    );
+    let ((sample_times, reconstruction, sigmas), (residual_messages, rejected)) = read?;
+    let truth_messages = truth_messages?;
     context.rejected_residuals = rejected;
-    let truth = match &flight {
-        Some(f) => Some(align_truth(&sample_times, f, &args.recon)?),
-        None => {
+    let truth = match (&flight, &truth_messages) {
+        (Some(f), Some(messages)) => Some(align_truth(&sample_times, messages, f, &args.recon)?),
+        _ => {
             context.unavailable.push(
                 "parent difference and NEES: they need the truth (--truth FLIGHT.mcap)".into(),
             );
             None
         }
     };
+    drop(truth_messages);
     let errors = truth.as_ref().map(|truth| {
         reconstruction
             .iter()
@@ -485,7 +506,11 @@ pub fn load(args: &EvaluateRequest) -> Result<Loaded> {
             .collect::<Vec<_>>()
     });
     // Where to look for metadata and solutions: FLIGHT first (it is the flight), then RECON.
-    let logs: Vec<&LogFile> = flight.iter().chain(std::iter::once(&recon)).collect();
+    let flight_records = flight.as_ref().or(flight_log.as_ref());
+    let logs: Vec<&LogFile> = flight_records
+        .into_iter()
+        .chain(std::iter::once(&recon))
+        .collect();
     let instrument = find_instrument(&logs)?;
     let alignments = match &instrument {
         Some((log, record)) => {
@@ -494,7 +519,7 @@ pub fn load(args: &EvaluateRequest) -> Result<Loaded> {
         None => BTreeMap::new(),
     };
     let cameras: BTreeSet<u32> = residual_messages.iter().map(|(_, r)| r.camera).collect();
-    let solution_logs: Vec<&LogFile> = std::iter::once(&recon).chain(flight.iter()).collect();
+    let solution_logs: Vec<&LogFile> = std::iter::once(&recon).chain(flight_records).collect();
     let (solutions, solution_sources) = read_solutions(&solution_logs, &cameras, &alignments)?;
     let by_time: HashMap<(u32, u64), [f64; 2]> = solutions
         .iter()
@@ -504,7 +529,7 @@ pub fn load(args: &EvaluateRequest) -> Result<Loaded> {
         .iter()
         .map(|s| ((s.camera, s.time.0), s.sigma_roll_rad))
         .collect();
-    let instrument_sigma = |camera: u32| -> Result<Option<f64>> {
+    let instrument_value = |camera: u32, key: &str| -> Result<Option<f64>> {
         let Some((log, record)) = &instrument else {
             return Ok(None);
         };
@@ -514,9 +539,11 @@ pub fn load(args: &EvaluateRequest) -> Result<Loaded> {
             record,
         };
         Ok(reader
-            .f64(&star_camera_key(camera, "sigma_sky_rad"))?
-            .or(reader.f64(&star_camera_key(0, "sigma_sky_rad"))?))
+            .f64(&star_camera_key(camera, key))?
+            .or(reader.f64(&star_camera_key(0, key))?))
     };
+    let instrument_sigma = |camera: u32| instrument_value(camera, "sigma_sky_rad");
+    let mut roll_from_instrument = 0;
     let typical = arcsec_to_rad(TYPICAL_SIGMA_SC_ARCSEC);
     let (mut from_solution, mut from_instrument, mut assumed) = (0, 0, 0);
     let mut residual_times = Vec::with_capacity(residual_messages.len());
@@ -551,8 +578,20 @@ pub fn load(args: &EvaluateRequest) -> Result<Loaded> {
             sigma_sc_rad,
             forward_roll_rad: r.fwd_droll_rad,
             backward_roll_rad: r.bwd_droll_rad,
-            sigma_sc_roll_rad: roll_by_time.get(&(r.camera, t.0)).copied(),
+            sigma_sc_roll_rad: match roll_by_time.get(&(r.camera, t.0)) {
+                Some(&sigma) => Some(sigma),
+                None => {
+                    let sigma = instrument_value(r.camera, "sigma_roll_rad")?;
+                    roll_from_instrument += usize::from(sigma.is_some());
+                    sigma
+                }
+            },
         });
+    }
+    if roll_from_instrument > 0 {
+        context.notes.push(format!(
+            "star-camera roll σ: {roll_from_instrument} residuals without their solution took the instrument's star_camera.N.sigma_roll_rad (give the flight log with --flight for the solutions' own σ's)"
+        ));
     }
     let mut parts = Vec::new();
     if from_solution > 0 {
@@ -752,9 +791,8 @@ pub fn write_report_json(path: &Path, args: &EvaluateRequest, outcome: &Outcome)
 /// `-o`: the evaluation as `/evaluation/…` channels and the `evaluation` record.
 pub fn write_mcap(path: &Path, args: &EvaluateRequest, outcome: &Outcome) -> Result<()> {
     let mut inputs: Vec<&Path> = vec![&args.recon];
-    if let Some(t) = &args.truth {
-        inputs.push(t);
-    }
+    inputs.extend(args.truth.as_deref());
+    inputs.extend(args.flight.as_deref());
     let report_json = serde_json::to_string(&outcome.report).map_err(|e| Error::Config {
         field: "-o".into(),
         reason: e.to_string(),
@@ -1066,6 +1104,7 @@ fn bias_panel(
 fn inputs(args: &EvaluateRequest) -> Vec<&Path> {
     std::iter::once(args.recon.as_path())
         .chain(args.truth.as_deref())
+        .chain(args.flight.as_deref())
         .collect()
 }
 

@@ -345,6 +345,7 @@ fn args(recon: &Path, truth: Option<&Path>, tolerance_s: f64) -> EvaluateRequest
     EvaluateRequest {
         recon: recon.to_path_buf(),
         truth: truth.map(Path::to_path_buf),
+        flight: None,
         throw_s: 40.0,
         throw_tolerance_s: tolerance_s,
         warm_up_s: 0.0,
@@ -949,8 +950,9 @@ const GYROS_2X: &str = r#"{"gyro_box_a": {"noise": {"white_noise_arcsec_s": 80},
 const HALF_SIGMAS: &str = r#"{"star_camera": {"stated_sigma_factor": 0.5}}"#;
 
 /// Issue #16 on one flight, through the binary: simulate 6 h, reconstruct (with
-/// `--calibrate` for full noise), evaluate with `--throw-tolerance 5` with and without
-/// the truth. Asserts: the headline `star_camera_difference.rms_arcsec` is within 10 %
+/// `--calibrate` for full noise), evaluate with `--throw-tolerance 5` with the truth and
+/// without it (`--flight`: the flight log's solutions and records, as a team has of a
+/// real flight). Asserts: the headline `star_camera_difference.rms_arcsec` is within 10 %
 /// of the parent difference; it is the same number without the truth (it never reads
 /// it); without the truth the filter's claims are flagged over-confident exactly when
 /// the flight is mis-recorded; the paper's eq. 4 is reported beside it and, on the
@@ -1018,9 +1020,8 @@ fn headline_acceptance(f: &SixHourFlight) {
             "--json",
             json.as_str(),
         ];
-        if truth {
-            args.extend(["--truth", flight.as_str()]);
-        }
+        // The flight-data run reads the flight log for its solutions and records only.
+        args.extend([if truth { "--truth" } else { "--flight" }, flight.as_str()]);
         let out = run(&args);
         println!(
             "{} ({}):\n{}",

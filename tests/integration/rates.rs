@@ -285,6 +285,7 @@ fn evaluate(recon: &Path, flight: &Path) -> Outcome {
     evaluate_logs(&EvaluateRequest {
         recon: recon.to_path_buf(),
         truth: Some(flight.to_path_buf()),
+        flight: None,
         throw_s: FIX_INTERVAL_S,
         throw_tolerance_s: 1.0,
         warm_up_s: 300.0,
