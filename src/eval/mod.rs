@@ -3,9 +3,11 @@
 //!
 //! - [`throws`]: the throws between consecutive solutions the filter used, by length;
 //! - [`metrics`]: parent difference, UKF estimate (eq. 3), NEES;
-//! - [`star_camera`]: the star-camera difference, binned, fitted and combined (eqs. 4–6);
-//! - [`smoother`] and [`six_state`]: the star-camera difference on models fitted to the
-//!   residuals, combined as `reconstruct` averages;
+//! - [`six_state`]: the star-camera headline — the residuals through the filter's own
+//!   gains under a fitted error model, combined as `reconstruct` averages;
+//! - [`star_camera`]: the paper's star-camera difference, binned, fitted and combined
+//!   (eqs. 4–6), and [`smoother`] the two-state model (a diagnostic);
+//! - [`search`]: the derivative-free searches the fits use;
 //! - [`theory`]: appendix A (eqs. 16–17), eq. 18, appendix B (eq. 26);
 //! - [`allan`]: the overlapping Allan deviation (fig. 3), gap-tolerant;
 //! - [`evaluation`]: all of the above on one reconstruction;
@@ -17,6 +19,7 @@ pub mod evaluation;
 pub mod metrics;
 pub mod plots;
 pub mod report;
+pub mod search;
 pub mod six_state;
 pub mod smoother;
 pub mod star_camera;

@@ -551,7 +551,7 @@ impl Report {
             self.star_camera_difference
                 .as_ref()
                 .map(|s| {
-                    let headline = s.rms.as_ref().map_or_else(missing, |r| fmt_rms(r));
+                    let headline = s.rms.as_ref().map_or_else(missing, &fmt_rms);
                     let eq4 = s.paper_eq4.as_ref().map_or(String::new(), |e| {
                         format!(" [paper's eq. 4: {:.2}″]", e.rms.rms_arcsec)
                     });

@@ -1,133 +1,71 @@
-//! The star-camera difference on a six-state model of the reconstruction's errors,
-//! identified from the residuals of all three axes (Dec, cross-Dec and roll) and
-//! combined as `reconstruct` averages its passes: by inverse covariance over the full
-//! state (three angles, three gyro rate errors), averaged over the selected throws at
-//! their own lengths.
+//! The star-camera headline: the error of `reconstruct`'s own average under an error
+//! model fitted to the residuals through the filter's own gains ([`six_state_mismatched`],
+//! `star_camera_difference` in the report). It uses only what a flight log gives — the
+//! residuals, the solutions' σ's, the reconstructed attitude, the filter's noise levels
+//! and the gyros' measured white level — never the truth.
 //!
-//! **Why another estimate beside eq. 4.** Eq. 4 is the error of a per-axis average of
-//! two independent angle errors. `reconstruct` averages the full 6-state covariance:
-//! the roll and the gyro biases inform the pointing through their correlations, and on
-//! the LD motion they do a lot — a roll error at one solution becomes a pointing error
-//! in proportion to the angle travelled since (a rotation about the boresight that is
-//! fixed on the sky stops being one when the boresight moves), and a rate error about
-//! the scan axis moves cross-Dec and roll together. [`crate::eval::smoother`]'s
-//! two-state model sees the bias but not the roll or the motion. This model sees both.
+//! **Why not eq. 4.** Eq. 4 is the error of a per-axis average of two independent angle
+//! errors. `reconstruct` averages the full state: the roll and the gyro biases inform
+//! the pointing through their correlations, and on the LD motion they do a lot — a roll
+//! error at one solution becomes a pointing error in proportion to the angle travelled
+//! since, and a rate error about the scan axis moves cross-Dec and roll together. Eq. 4
+//! stays in the report (`paper_eq4`) as the paper's definition.
 //!
-//! **The model** (only what the flight log gives: the residuals, the solutions' σ's
-//! and the reconstructed attitude — never the truth):
+//! **The error model.** The reconstruction's attitude error ε (a small rotation in the
+//! equatorial frame, `A_est = exp(ε×)·A_true`) and its gyro rate errors in the camera
+//! frame: `ε' = A(t)·(β + g + n)`, with `n` white (`a` rad²/s per camera axis), `β` a
+//! random walk (`q` rad²/s³) and `g` a first-order Gauss–Markov rate error (stationary
+//! variance `s` rad²/s², correlation time τ) — the band between a white rate error and
+//! a random-walk bias where eq. 2's power law puts most of its power on 40 s throws.
+//! `A(t)` is the log's own averaged attitude, so the motion is the flight's: the
+//! transitions and process noises between solutions are integrals over the samples,
+//! in pieces of at most 0.5 s. A solution measures ε through the Jacobian of the
+//! residual `(dDec, dxDec, droll)` (Euler roll, as the residuals topic writes it) with
+//! its stated σ's times one scale `k`.
 //!
-//! - the state is the reconstruction's attitude error ε as a small rotation in the
-//!   equatorial frame (`A_est = exp(ε×)·A_true`) and the gyro rate error β in the camera
-//!   frame; with `A(t)` the reconstructed camera-to-equatorial rotation,
-//!   `ε' = A(t)·(β + n)`, `β' = w`: `n` white (per camera axis, `a_i` rad²/s: gyro white
-//!   noise and whatever grows like it), `w` a random walk (per camera axis, `q_i`
-//!   rad²/s³: bias drift and what grows like it). `A(t)` is the log's own averaged
-//!   attitude at every sample, so the motion is the flight's: the transition and the
-//!   process noise between two solutions are integrals over the samples between them;
-//! - a solution measures ε through the Jacobian of the residual `(dDec, dxDec, droll)`
-//!   (Euler roll, as the residuals topic writes it, so its `tan dec` coupling to Δra is
-//!   included) at the solution's attitude, with its own σ's;
-//! - forward and backward model Kalman filters over the solutions the filter used
-//!   predict each residual's 3 × 3 covariance; the six `a_i`, `q_i` are the maximum
-//!   likelihood fit of those to the residual vectors (Gaussian, all three axes jointly,
-//!   so their cross-correlations count; warm-up residuals are not counted but the model
-//!   passes run through them as the filter did), by Nelder–Mead in log space from the
-//!   best isotropic law on a grid;
-//! - at every sample of a selected throw the two model passes are combined over the
-//!   full state by inverse covariance (`P = P_F − P_F·(P_F + P_B)⁻¹·P_F`), and the
-//!   pointing variances are the Dec and cross-Dec rows of the Jacobian through the
-//!   angle block; eq. 3 is their mean over the samples. The same combination over the
-//!   three angles alone is kept beside it (what `"combination": "angles"` should show).
+//! **Through the filter's gains.** The residuals are the prediction errors of
+//! `reconstruct`'s filter, whose gains come from its own white + random-walk model (the
+//! record's `white_noise_rad_s_per_sqrt_hz` and `bias_random_walk_rad_s_per_sqrt_s`)
+//! and the solutions' stated σ's — not from the true errors. So the model filter here
+//! mirrors the real one: its gains and averaging weights at the filter's own levels,
+//! the true 9-state error covariance (ε, β, g) propagated through those gains (Joseph
+//! form) under the fitted errors, and the likelihood of each residual under the true
+//! innovation covariance. The forward and backward errors are correlated through the
+//! rate error they share at each time, `C = P̃_F,εg·S⁻¹·P̃_B,gε`, which the average
+//! `W_F·x̂_F + W_B·x̂_B` counts. Without a bias state in the filter (`bias_model =
+//! none`) only the angles are averaged.
 //!
-//! With an isotropic white noise, no drift and a boresight that does not move, the
-//! pointing part decouples and this is appendix A (tested).
+//! **Held and fitted.** The white level is held, not fitted: the residuals cannot tell a
+//! white rate error from a short Gauss–Markov one (on 4 h full-noise flights the
+//! negative log-likelihood differs by 0.03–0.43 between the white level at its true
+//! value and free, while the free per-axis levels collapse and the figure falls 10–30 %
+//! short when the record is wrong). It is held at the level `reconstruct` measured from
+//! the gyros' own spectrum ([`crate::calib::white_level`], `WhiteSource::GyroSpectrum`),
+//! else at the record's. Fitted by maximum likelihood: `q`, `s` — one level each for the
+//! three camera axes (three like gyros; with per-axis levels the boresight axis's rate
+//! error trades with the roll σ's, which only the roll residuals see) — and `k`, at
+//! each τ of [`TAU_GRID_S`] (in parallel, each from its own grid start, so the same on
+//! any thread count); the best τ is kept.
 //!
-//! What the six-state model cannot represent: errors that are neither white nor a
-//! random-walk bias — the full-noise preset's power-law (1/f-like, conventions.md §2
-//! eq. 2) gyro noise and magnetic pickup, and residual gain and misalignment errors
-//! after calibration, which grow with the rate, not with time. The fit absorbs them
-//! into `a` and `q` as best it can: on full noise it leans white (fitted white levels
-//! 20–27 ″²/s against the instrument's 16), which overstates the error mid-throw.
+//! **The figure.** At every piece boundary of a selected throw the filter's averaged
+//! error covariance under the fitted errors, its Dec and cross-Dec variances through
+//! the pointing rows of the angle block; the mean over the throw's samples (trapezoid),
+//! throws weighted by their sample counts, pooled as eq. 3.
 //!
-//! **The mismatched view** ([`six_state_mismatched`], `six_state.mismatched` in the
-//! report). Two things the six-state fit gets wrong on full noise, each fixed here:
+//! What it cannot represent: errors that grow with the rate rather than with time —
+//! gains and orientation angles left uncalibrated — and solutions that are biased
+//! rather than noisy. At the filter's own levels and no Gauss–Markov term it is the
+//! filter's own claim, the UKF estimate (tested on a real reconstruction); with white
+//! noise at a fixed attitude it is appendix A (tested). Measured figures and costs are
+//! in `BENCHMARKS.md`.
 //!
-//! 1. *The error model.* A first-order Gauss–Markov rate error `g` per camera axis
-//!    (`g' = −g/τ + w_g`, stationary variance `s_i`) joins the state: the band between
-//!    a white rate error (τ → 0) and a random-walk bias (τ → ∞) where power-law noise
-//!    with its knee at ≈ 5 mHz puts most of its power on 40 s throws. τ is profiled over
-//!    [`TAU_GRID_S`] (10–320 s), the levels fitted at each (Nelder–Mead in log space).
-//!    The white level is pinned at the instrument record's (measured on the ground,
-//!    fig. 3: the residuals near the turnarounds hardly tell it from the rest); the
-//!    same with it free is `mismatched_free`.
-//! 2. *The filter.* The residuals are the prediction errors of `reconstruct`'s filter,
-//!    whose gains come from its own white + random-walk model (the instrument record's
-//!    `white_noise_rad_s_per_sqrt_hz` and `bias_random_walk_rad_s_per_sqrt_s`), not from the fitted
-//!    one; and its error is that of those gains, not of the optimal filter for the
-//!    fitted model (which would understate it: the real filter is not optimal for 1/f
-//!    noise). So the model filter here MIRRORS the real filter: its gains and its
-//!    averaging weights are computed at the filter's own levels, and the true error
-//!    covariance (9-state: ε, β, g) is propagated through those gains (Joseph form)
-//!    under the fitted error model; the likelihood of a residual uses the true
-//!    innovation covariance. The forward and backward errors are correlated through the
-//!    rate error they share at each time, `C = P̃_F,εg·S⁻¹·P̃_B,gε` (given the whole state,
-//!    past and future are independent; with diffuse pass priors each pass's error
-//!    depends on the state only through g), and the average `W_F·x̂_F + W_B·x̂_B` with
-//!    the filter's own `W` counts it. Without a bias state in the filter
-//!    (`bias_model = none`) the filter's rate errors are not estimated and only the
-//!    angles are averaged; the fitted random walk's share in the cross-covariance is
-//!    then left out (it is ≈ 0 on the white-noise preset).
-//!
-//! Cost: ≈ 12–34 thousand likelihood evaluations for both fits on a 6 h flight,
-//! `evaluate` 18–33 s there instead of ≈ 7 s (release build, 2 cores shared with two
-//! other jobs); sequential, so the same on any thread count.
-//!
-//! At the filter's own levels and no Gauss–Markov term the mismatched model is the
-//! six-state model and gives the UKF estimate back (tested on a real reconstruction).
-//! Within a throw it is evaluated at piece boundaries ≤ 0.5 s apart (trapezoid), not at
-//! every sample; the Gauss–Markov term is integrated per piece with `A` its mean and `g`
-//! held (`h/τ ≤ 0.05`; tested against the closed form at a fixed attitude).
-//!
-//! **Measured** (6 h LD flights, `--throw-tolerance 5`, `gyrostar simulate --preset P
-//! --duration 6h --seed S`, `reconstruct` (`--calibrate` for full noise), `evaluate
-//! --truth`; pooled RMS; relative to the parent difference):
-//!
-//! | flight | throws | parent | eq. 4 | two-state | six-state | white pinned | mismatched | mismatched, white free | UKF |
-//! |---|---|---|---|---|---|---|---|---|---|
-//! | white noise, seed 4 | 247 | 10.40″ | 11.40″ | 11.29″ | 10.67″ (+2.6 %) | 10.65″ (+2.4 %) | 10.65″ (+2.3 %) | 10.93″ (+5.1 %) | 10.65″ |
-//! | white noise, seed 5 | 206 | 10.54″ | 11.60″ | 11.57″ | 10.79″ (+2.4 %) | 10.69″ (+1.3 %) | 10.81″ (+2.5 %) | 11.00″ (+4.3 %) | 10.68″ |
-//! | full noise, seed 4 | 247 | 11.48″ | 16.55″ | 15.61″ | 12.60″ (+9.7 %) | 11.14″ (−3.0 %) | 11.49″ (+0.1 %) | 11.59″ (+0.9 %) | 11.32″ |
-//! | full noise, seed 5 | 206 | 12.14″ | 17.80″ | 16.67″ | 13.40″ (+10.4 %) | 11.16″ (−8.1 %) | 12.17″ (+0.3 %) | 11.80″ (−2.8 %) | 11.40″ |
-//! | full noise, seed 6 | 243 | 11.76″ | 16.68″ | 15.83″ | 13.14″ (+11.8 %) | 11.20″ (−4.8 %) | 11.93″ (+1.5 %) | 10.86″ (−7.6 %) | 11.34″ |
-//!
-//! (full noise calibrated; "white pinned": [`six_state_with_white`] at the instrument
-//! record's white level; "mismatched": [`six_state_mismatched`]; UKF: the filter's own
-//! claim, eq. 3.) The fitted correlation times: 40, 10 and 20 s (seeds 4, 5, 6) on full
-//! noise, where the profile is shallow (ΔNLL ≤ 1.3, 3.1, 2.6 across the grid). With the
-//! white level free the fit is degenerate — a short-τ Gauss–Markov term trades with
-//! white noise, and the white level of one axis goes to its floor on four of the five
-//! flights (often the boresight axis, which only the roll residuals see) — and its
-//! figure moves by several per cent for a change in NLL of 0.1–0.9 between optimiser
-//! starts (full noise seed 5: −2.8 % or +8.5 %): hence the white level pinned for the
-//! figure to read; on white
-//! noise the Gauss–Markov levels go to their floor or near it (0.13 ″²/s² on one axis
-//! of seed 5). Run at the filter's own noise levels instead of fitted ones
-//! ([`six_state_with_noise`]) the six-state model gives the UKF estimate back to 0.1 %
-//! (10.65″, 11.33″, 11.40″ on seeds 4 white, 4 and 5 full).
-//!
-//! On white noise the six-state fit's white levels of the two pointing axes are
-//! 14.6–18.4 ″²/s against the configured 16.0 (σθ0 = 0.4″ at 100.16 Hz). On full noise
-//! its white levels come out 20–27 ″²/s, and pinning the white level alone
-//! (`white_from_instrument`) goes below the parent difference (−3.0 %, −8.1 %), with
-//! the UKF estimate, since the filter is optimistic there (6 % on seed 5): an optimal
-//! filter for a white + drift model sees too little error. The mismatched model holds
-//! both ends: its fitted errors are the filter's where the residuals say nothing more
-//! (white noise: +2.3 %, the UKF estimate itself), and it sees the filter's own excess
-//! error on full noise.
+//! [`six_state_with_noise`] is the 6-state model (no Gauss–Markov term, optimal gains)
+//! at given levels, kept as the check that the model is the filter's own.
 
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
 use crate::eval::metrics::AxisRms;
+use crate::eval::search::nelder_mead_restarts;
 use crate::eval::star_camera::ResidualSample;
 use crate::eval::throws::Throw;
 use crate::model::attitude::{Attitude, sky_difference};
@@ -418,84 +356,6 @@ const LN_Q: (f64, f64) = (
     -27.631_021_115_928_547 + LN_ARCSEC2,
     6.907_755_278_982_137 + LN_ARCSEC2,
 );
-
-/// Nelder–Mead on `f` from `start` with initial steps `step` (standard coefficients),
-/// until the simplex's values agree to `tolerance` or `max_evaluations`. Returns the best
-/// point, its value and the evaluations used.
-fn nelder_mead<const D: usize>(
-    f: &mut dyn FnMut(&[f64; D]) -> f64,
-    start: [f64; D],
-    step: f64,
-    max_evaluations: usize,
-    tolerance: f64,
-) -> ([f64; D], f64, usize) {
-    let mut evaluations = 0;
-    let mut eval = |x: &[f64; D], evaluations: &mut usize| {
-        *evaluations += 1;
-        let v = f(x);
-        if v.is_finite() { v } else { f64::INFINITY }
-    };
-    let mut simplex: Vec<([f64; D], f64)> = Vec::with_capacity(D + 1);
-    simplex.push((start, eval(&start, &mut evaluations)));
-    for i in 0..D {
-        let mut x = start;
-        x[i] += step;
-        simplex.push((x, eval(&x, &mut evaluations)));
-    }
-    while evaluations < max_evaluations {
-        simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
-        let (best, worst) = (simplex[0].1, simplex[D].1);
-        if (worst - best).abs() < tolerance {
-            break;
-        }
-        let mut centroid = [0.0; D];
-        for (x, _) in &simplex[..D] {
-            for (c, v) in centroid.iter_mut().zip(x) {
-                *c += v / D as f64;
-            }
-        }
-        let towards = |t: f64| {
-            let mut y = [0.0; D];
-            for ((y, c), w) in y.iter_mut().zip(&centroid).zip(&simplex[D].0) {
-                *y = c + t * (w - c);
-            }
-            y
-        };
-        let reflected = towards(-1.0);
-        let fr = eval(&reflected, &mut evaluations);
-        if fr < simplex[0].1 {
-            let expanded = towards(-2.0);
-            let fe = eval(&expanded, &mut evaluations);
-            simplex[D] = if fe < fr {
-                (expanded, fe)
-            } else {
-                (reflected, fr)
-            };
-        } else if fr < simplex[D - 1].1 {
-            simplex[D] = (reflected, fr);
-        } else {
-            let contracted = if fr < simplex[D].1 {
-                towards(-0.5)
-            } else {
-                towards(0.5)
-            };
-            let fc = eval(&contracted, &mut evaluations);
-            if fc < fr.min(simplex[D].1) {
-                simplex[D] = (contracted, fc);
-            } else {
-                let x0 = simplex[0].0;
-                for point in simplex.iter_mut().skip(1) {
-                    for (v, &best) in point.0.iter_mut().zip(&x0) {
-                        *v = best + 0.5 * (*v - best);
-                    }
-                    point.1 = eval(&point.0, &mut evaluations);
-                }
-            }
-        }
-    }
-    simplex.sort_by(|a, b| a.1.total_cmp(&b.1));
-    (simplex[0].0, simplex[0].1, evaluations)
-}
 
 /// The six-state star-camera difference.
 #[derive(Clone, Debug, PartialEq, serde::Serialize)]
@@ -1112,32 +972,6 @@ fn tau_intervals(model: &Model<'_>, pieces: &[Vec<(Timestamp, Sums)>], tau: f64)
     }
 }
 
-/// Where the mismatched fit stops: NLL differences well below what moves the estimate
-/// (a change of 1e-3 in NLL moves it by far less than 0.01″).
-const TOLERANCE: f64 = 1e-6;
-
-/// Nelder–Mead cycles on `nll` over `D` log parameters from `start` (as [`fit`]).
-fn minimise<const D: usize>(
-    nll: &mut dyn FnMut(&[f64; D]) -> f64,
-    start: [f64; D],
-) -> ([f64; D], f64, usize) {
-    let (mut best, mut best_value, mut evaluations) = (start, nll(&start), 1);
-    for _ in 0..4 {
-        let before = best_value;
-        for step in [1.0, 0.3] {
-            let (x, value, used) = nelder_mead(nll, best, step, 1500, TOLERANCE);
-            evaluations += used;
-            if value < best_value {
-                (best, best_value) = (x, value);
-            }
-        }
-        if before - best_value < TOLERANCE {
-            break;
-        }
-    }
-    (best, best_value, evaluations)
-}
-
 /// Bounds of the fitted `ln` of the solutions' variance scale (σ's between a tenth and
 /// ten times their stated values).
 const LN_R_SCALE: (f64, f64) = (-4.605_170_185_988_091, 4.605_170_185_988_091);
@@ -1214,7 +1048,7 @@ pub fn six_state_mismatched(
             for j in 0..N {
                 consider([ln_q_own, at(LN_S, j), 0.0], &mut value);
             }
-            let (y, v, _) = minimise(&mut value, start.0);
+            let (y, v, _) = nelder_mead_restarts(&mut value, start.0);
             let best = if v < start.1 {
                 (y, v)
             } else {

@@ -32,6 +32,7 @@
 //! model's curves) is kept beside it: what a reconstruction with `"combination":
 //! "angles"` (the paper's average) should show.
 
+use crate::eval::search::grid_pattern_newton;
 use crate::eval::metrics::AxisRms;
 use crate::eval::star_camera::ResidualSample;
 use crate::eval::throws::Throw;
@@ -172,101 +173,6 @@ const LN_Q: (f64, f64) = (
     6.907_755_278_982_137 + LN_ARCSEC2,
 );
 
-/// Minimises `f` over a box in (x, y): a 25 × 25 grid, then a pattern search (the
-/// axes and the diagonals, for the ridge a and q trade along) that halves its step
-/// until it is below 1e-6 of the box.
-fn minimise(f: &dyn Fn(f64, f64) -> f64, x: (f64, f64), y: (f64, f64)) -> (f64, f64, f64) {
-    const N: usize = 25;
-    let at = |r: (f64, f64), k: usize| r.0 + (r.1 - r.0) * k as f64 / (N - 1) as f64;
-    let mut best = (f64::INFINITY, x.0, y.0);
-    for i in 0..N {
-        for j in 0..N {
-            let (u, v) = (at(x, i), at(y, j));
-            let value = f(u, v);
-            if value < best.0 {
-                best = (value, u, v);
-            }
-        }
-    }
-    let (mut hx, mut hy) = ((x.1 - x.0) / (N - 1) as f64, (y.1 - y.0) / (N - 1) as f64);
-    let (min_x, min_y) = ((x.1 - x.0) * 1e-6, (y.1 - y.0) * 1e-6);
-    while hx > min_x || hy > min_y {
-        let mut moved = false;
-        for (dx, dy) in [
-            (hx, 0.0),
-            (-hx, 0.0),
-            (0.0, hy),
-            (0.0, -hy),
-            (hx, hy),
-            (-hx, -hy),
-            (hx, -hy),
-            (-hx, hy),
-        ] {
-            let (u, v) = ((best.1 + dx).clamp(x.0, x.1), (best.2 + dy).clamp(y.0, y.1));
-            let value = f(u, v);
-            if value < best.0 {
-                best = (value, u, v);
-                moved = true;
-            }
-        }
-        if !moved {
-            hx *= 0.5;
-            hy *= 0.5;
-        }
-    }
-    newton(f, best, x, y)
-}
-
-/// Newton steps on `f` from `start` with central-difference derivatives (h = 1e-3),
-/// backtracking, inside the box: the ridge along which a and q trade is narrow.
-fn newton(
-    f: &dyn Fn(f64, f64) -> f64,
-    start: (f64, f64, f64),
-    x: (f64, f64),
-    y: (f64, f64),
-) -> (f64, f64, f64) {
-    const H: f64 = 1e-3;
-    let mut best = start;
-    for _ in 0..30 {
-        let (v, u, w) = best;
-        let (fx1, fx0) = (f(u + H, w), f(u - H, w));
-        let (fy1, fy0) = (f(u, w + H), f(u, w - H));
-        let g = [(fx1 - fx0) / (2.0 * H), (fy1 - fy0) / (2.0 * H)];
-        let hxx = (fx1 - 2.0 * v + fx0) / (H * H);
-        let hyy = (fy1 - 2.0 * v + fy0) / (H * H);
-        let hxy =
-            (f(u + H, w + H) - f(u + H, w - H) - f(u - H, w + H) + f(u - H, w - H)) / (4.0 * H * H);
-        let det = hxx * hyy - hxy * hxy;
-        let step = if hxx > 0.0 && det > 0.0 {
-            [
-                (hyy * g[0] - hxy * g[1]) / det,
-                (hxx * g[1] - hxy * g[0]) / det,
-            ]
-        } else {
-            [g[0] * 1e-3, g[1] * 1e-3]
-        };
-        let mut t = 1.0;
-        let mut moved = false;
-        for _ in 0..20 {
-            let (nu, nw) = (
-                (u - t * step[0]).clamp(x.0, x.1),
-                (w - t * step[1]).clamp(y.0, y.1),
-            );
-            let value = f(nu, nw);
-            if value < v {
-                best = (value, nu, nw);
-                moved = true;
-                break;
-            }
-            t *= 0.5;
-        }
-        if !moved || (v - best.0) < 1e-10 {
-            break;
-        }
-    }
-    best
-}
-
 /// Fits `a` and `q` of one axis to its residuals (maximum likelihood). None without
 /// residuals.
 pub fn fit_axis(solutions: &[ModelSolution]) -> Option<AxisModel> {
@@ -275,8 +181,8 @@ pub fn fit_axis(solutions: &[ModelSolution]) -> Option<AxisModel> {
     if n == 0 {
         return None;
     }
-    let (value, ln_a, ln_q) = minimise(&nll, LN_A, LN_Q);
-    let (without, _, _) = minimise(&nll, LN_A, (LN_Q.0, LN_Q.0));
+    let (value, ln_a, ln_q) = grid_pattern_newton(&nll, LN_A, LN_Q);
+    let (without, _, _) = grid_pattern_newton(&nll, LN_A, (LN_Q.0, LN_Q.0));
     Some(AxisModel {
         a_rad2_per_s: ln_a.exp(),
         q_rad2_per_s3: ln_q.exp(),

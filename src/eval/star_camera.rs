@@ -24,16 +24,12 @@
 //!    forward curve for both, is kept beside it. The RMS is eq. 3 over the samples of the
 //!    selected throws, each at its own length.
 //!
-//! This is conventions §5's definition and stays the report's headline
-//! (`star_camera_difference.rms_arcsec`). Beside it the report gives the two-state
-//! figure of [`crate::eval::smoother`] (`star_camera_difference.two_state`): the same
-//! residuals, a model of angle and bias fitted to them, combined as `reconstruct`
-//! averages; and the six-state figure of [`crate::eval::six_state`]
-//! (`star_camera_difference.six_state`): all three axes' residuals (roll too) through a
-//! model of the attitude error and the gyro rate error moved by the log's own motion,
-//! combined over the full state — the one that models what the table below says eq. 4
-//! misses (white noise seeds 4 and 5: 10.67″ and 10.79″, +2.6 % and +2.4 %; full noise,
-//! calibrated, seed 4: 12.60″, +9.7 %; seed 5: 13.40″ against 12.14″, +10.4 %).
+//! This is conventions §5's definition, the paper's figure: the report keeps it as
+//! `star_camera_difference.paper_eq4`, beside the headline of [`crate::eval::six_state`]
+//! (all three axes' residuals through the filter's own gains, combined as
+//! `reconstruct` averages; `star_camera_difference.rms_arcsec`), which models what the
+//! table below says eq. 4 misses; the two-state figure of [`crate::eval::smoother`] is
+//! under `star_camera_difference.diagnostics.two_state`.
 //!
 //! **How far it is from the parent difference, and why** (6 h LD flights, seed 4,
 //! `--throw-tolerance 5`, 247 throws; decomposed with the truth by

@@ -216,7 +216,15 @@ pub fn measure(bin: &Path, name: &str, flight: &Path, config: &Path, work: &Path
     let text = std::fs::read_to_string(&report).expect("report.json");
     let r: serde_json::Value = serde_json::from_str(&text).expect("report JSON");
     let method = |k: &str| -> Method {
-        let m = &r[k];
+        // The star-camera figure pinned here is the paper's eq. 4 (binned residuals, a
+        // growth law: a function of the residuals that rounding moves by its own size);
+        // the headline is a likelihood fit, checked against the truth by the acceptance
+        // tests instead.
+        let m = if k == "star_camera_difference" {
+            &r[k]["paper_eq4"]
+        } else {
+            &r[k]
+        };
         let f = |f: &str| {
             m[f].as_f64()
                 .unwrap_or_else(|| panic!("report: no {k}.{f} (is the method unavailable?)"))
