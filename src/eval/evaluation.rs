@@ -148,15 +148,20 @@ pub struct FlightConsistency {
     /// The filter's gyro white density (the record's) over the one measured from the
     /// gyros' spectrum (None: not measured).
     pub gyro_white_record_over_measured: Option<f64>,
-    /// The solutions' stated σ's over their real ones (1 / the fitted σ scale).
+    /// The solutions' stated σ's over their real ones (1 / the fitted σ scale), and
+    /// whether it is off 1 by more than three times its own 1σ (only then does it count).
     pub solution_sigma_stated_over_fitted: f64,
+    pub solution_sigma_significant: bool,
     /// Over-confident if any of the three is, else under-confident if any is.
     pub verdict: Confidence,
 }
 
 impl FlightConsistency {
-    fn new(ukf: f64, white: Option<f64>, sigma: f64) -> Self {
-        let verdicts: Vec<Confidence> = [Some(ukf), white, Some(sigma)]
+    fn new(ukf: f64, white: Option<f64>, sigma: f64, sigma_ln_sigma: f64) -> Self {
+        // A short flight's few roll residuals leave the σ scale loose (±10 % on half
+        // an hour): it counts only where it is determined.
+        let significant = sigma.ln().abs() > 3.0 * sigma_ln_sigma;
+        let verdicts: Vec<Confidence> = [Some(ukf), white, significant.then_some(sigma)]
             .into_iter()
             .flatten()
             .map(confidence)
@@ -172,6 +177,7 @@ impl FlightConsistency {
             ukf_over_headline: ukf,
             gyro_white_record_over_measured: white,
             solution_sigma_stated_over_fitted: sigma,
+            solution_sigma_significant: significant,
             verdict,
         }
     }
@@ -383,6 +389,7 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
                         u.rms.pooled_rad / h.rms.pooled_rad,
                         white,
                         1.0 / h.sigma_scale,
+                        h.sigma_scale_ln_sigma,
                     )
                 });
             Some(Consistency {

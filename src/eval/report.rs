@@ -240,8 +240,9 @@ pub struct FittedReport {
     pub bias_random_walk_arcsec2_per_s3: [f64; 3],
     pub gauss_markov_arcsec2_per_s2: [f64; 3],
     pub gauss_markov_tau_s: f64,
-    /// The solutions' real σ's over their stated ones.
+    /// The solutions' real σ's over their stated ones, and the 1σ of its logarithm.
     pub solution_sigma_scale: f64,
+    pub solution_sigma_scale_ln_sigma: f64,
     pub nll: f64,
     pub nll_per_tau: Vec<f64>,
     pub evaluations: usize,
@@ -375,8 +376,10 @@ pub struct FlightConsistencyReport {
     pub ukf_over_headline: f64,
     /// The record's gyro white density over the one measured from the gyros.
     pub gyro_white_record_over_measured: Option<f64>,
-    /// The solutions' stated σ's over the ones the residuals say (1 / σ scale).
+    /// The solutions' stated σ's over the ones the residuals say (1 / σ scale), and
+    /// whether that is beyond three times its 1σ (only then does it count in the verdict).
     pub solution_sigma_stated_over_fitted: f64,
+    pub solution_sigma_significant: bool,
     pub verdict: Confidence,
 }
 
@@ -427,6 +430,7 @@ impl Report {
                         gauss_markov_arcsec2_per_s2: h.gm_rad2_per_s2.map(|v| v * a2),
                         gauss_markov_tau_s: h.tau_s,
                         solution_sigma_scale: h.sigma_scale,
+                        solution_sigma_scale_ln_sigma: h.sigma_scale_ln_sigma,
                         nll: h.nll,
                         nll_per_tau: h.nll_per_tau.clone(),
                         evaluations: h.evaluations,
@@ -501,6 +505,7 @@ impl Report {
                     ukf_over_headline: f.ukf_over_headline,
                     gyro_white_record_over_measured: f.gyro_white_record_over_measured,
                     solution_sigma_stated_over_fitted: f.solution_sigma_stated_over_fitted,
+                    solution_sigma_significant: f.solution_sigma_significant,
                     verdict: f.verdict,
                 }),
                 nees_per_dof: c.nees.as_ref().map(|n| n.per_dof),
@@ -633,10 +638,15 @@ impl Report {
             let white = f
                 .gyro_white_record_over_measured
                 .map_or(String::new(), |w| format!(", gyro white {w:.2}"));
+            let loose = if f.solution_sigma_significant {
+                ""
+            } else {
+                ", not determined"
+            };
             rows.push([
                 "filter's claims / flight data".into(),
                 format!(
-                    "{} (UKF/headline {:.2}{white}, solution σ {:.2})",
+                    "{} (UKF/headline {:.2}{white}, solution σ {:.2}{loose})",
                     verdict_text(f.verdict),
                     f.ukf_over_headline,
                     f.solution_sigma_stated_over_fitted

@@ -210,4 +210,3 @@ fn newton(
     }
     best
 }
-

@@ -920,8 +920,10 @@ pub struct MismatchedDifference {
     pub tau_s: f64,
     /// Where the white level came from.
     pub white_source: WhiteSource,
-    /// The solutions' real σ's over their stated ones (fitted; 1 when they are right).
+    /// The solutions' real σ's over their stated ones (fitted; 1 when they are right),
+    /// and the 1σ of its logarithm from the likelihood's curvature.
     pub sigma_scale: f64,
+    pub sigma_scale_ln_sigma: f64,
     /// NLL of the best fit, and the best NLL per correlation time of [`TAU_GRID_S`].
     pub nll: f64,
     pub nll_per_tau: Vec<f64>,
@@ -1061,6 +1063,19 @@ pub fn six_state_mismatched(
     let (tau, y, nll, _) = fits.iter().min_by(|a, b| a.2.total_cmp(&b.2))?;
     let (theta, r_scale) = theta_of(y);
     let p9 = passes9(&model.solutions, &gains, tau, &theta, r_scale);
+    // The σ scale's uncertainty from the likelihood's curvature in ln k² (the other
+    // levels held at the fit): σ(ln k) = σ(ln k²)/2.
+    let at_ln_k2 = |d: f64| {
+        let (theta, r_scale) = theta_of(&[y[0], y[1], y[2] + d]);
+        passes9(&model.solutions, &gains, tau, &theta, r_scale).nll
+    };
+    const H: f64 = 0.05;
+    let curvature = (at_ln_k2(H) - 2.0 * p9.nll + at_ln_k2(-H)) / (H * H);
+    let sigma_ln_scale = if curvature > 0.0 {
+        0.5 / curvature.sqrt()
+    } else {
+        f64::INFINITY
+    };
     let (rms, n_throws, n_samples) =
         combine_mismatched(&model, &pieces, &gains, &p9, tau, &theta, &nominal, throws)?;
     Some(MismatchedDifference {
@@ -1071,6 +1086,7 @@ pub fn six_state_mismatched(
         tau_s: tau.tau,
         white_source,
         sigma_scale: r_scale.sqrt(),
+        sigma_scale_ln_sigma: sigma_ln_scale,
         nll: *nll,
         nll_per_tau: fits.iter().map(|f| f.2).collect(),
         evaluations,
@@ -1146,6 +1162,7 @@ pub fn six_state_mismatched_with_noise(
         tau_s,
         white_source: WhiteSource::Given,
         sigma_scale: 1.0,
+        sigma_scale_ln_sigma: f64::INFINITY,
         nll: p9.nll,
         nll_per_tau: vec![p9.nll],
         evaluations: 0,

@@ -32,8 +32,8 @@
 //! model's curves) is kept beside it: what a reconstruction with `"combination":
 //! "angles"` (the paper's average) should show.
 
-use crate::eval::search::grid_pattern_newton;
 use crate::eval::metrics::AxisRms;
+use crate::eval::search::grid_pattern_newton;
 use crate::eval::star_camera::ResidualSample;
 use crate::eval::throws::Throw;
 use crate::model::time::Timestamp;
