@@ -283,8 +283,8 @@ struct Interval {
     backward: (Matrix3<f64>, [M6; 6]),
 }
 
-/// The model passes: posteriors after each solution, and the negative log-likelihood
-/// of the residual vectors counted.
+/// The 6-state passes ([`filter_gains`]): posteriors after each solution, and the
+/// negative log-likelihood of the residual vectors counted under the same model.
 struct Passes {
     forward: Vec<M6>,
     backward: Vec<M6>,
@@ -307,43 +307,6 @@ fn update(p: &M6, h3: &Matrix3<f64>, r: &Vector3<f64>, d: Option<&Vector3<f64>>)
     let ikh = M6::identity() - k * h;
     let post = ikh * p * ikh.transpose() + k * Matrix3::from_diagonal(r) * k.transpose();
     (0.5 * (post + post.transpose()), nll)
-}
-
-fn passes(solutions: &[Solution], intervals: &[Interval], theta: &[f64; 6]) -> Passes {
-    let n = solutions.len();
-    let (mut forward, mut backward) = (vec![prior(); n], vec![prior(); n]);
-    let mut nll = 0.0;
-    let mut p = prior();
-    for (i, sol) in solutions.iter().enumerate() {
-        if i > 0 && !sol.forward_start {
-            let (c, q) = &intervals[i - 1].forward;
-            p = propagate(&p, c, q, theta);
-        } else {
-            p = prior();
-        }
-        let (post, term) = update(&p, &sol.h, &sol.r, sol.forward.as_ref());
-        nll += term;
-        p = post;
-        forward[i] = post;
-    }
-    for i in (0..n).rev() {
-        let sol = &solutions[i];
-        if i + 1 < n && !sol.backward_start {
-            let (c, q) = &intervals[i].backward;
-            p = propagate(&p, c, q, theta);
-        } else {
-            p = prior();
-        }
-        let (post, term) = update(&p, &sol.h, &sol.r, sol.backward.as_ref());
-        nll += term;
-        p = post;
-        backward[i] = post;
-    }
-    Passes {
-        forward,
-        backward,
-        nll,
-    }
 }
 
 /// The log-space bounds of the fit: a in [1e-4, 1e5] ″²/s, q in [1e-12, 1e3] ″²/s³.
@@ -406,7 +369,9 @@ pub fn six_state_with_noise(
         q_rad2_per_s3[1],
         q_rad2_per_s3[2],
     ];
-    let nll = passes(&model.solutions, &model.intervals, &theta).nll;
+    let nll = filter_gains(&model.solutions, &model.intervals, &theta, prior())?
+        .posteriors
+        .nll;
     model.combine(theta, nll, 0, throws)
 }
 
@@ -502,7 +467,7 @@ impl<'a> Model<'a> {
         let (motion, solutions, intervals) = (&self.motion, &self.solutions, &self.intervals);
         let (sample_times, attitudes) = (motion.times, motion.attitudes);
         let n_residuals = self.n_residuals;
-        let p = passes(solutions, intervals, &theta);
+        let p = filter_gains(solutions, intervals, &theta, prior())?.posteriors;
         let times: Vec<Timestamp> = solutions.iter().map(|s| s.time).collect();
         let (mut full, mut angles) = ([0.0; 2], [0.0; 2]);
         let (mut n, mut n_throws) = (0, 0);
@@ -707,8 +672,10 @@ fn gain(p: &M6, h3: &Matrix3<f64>, r: &Vector3<f64>) -> Option<M63> {
     Some(s.cholesky()?.solve(&(h * p)).transpose())
 }
 
-/// What `reconstruct`'s filter does on the solutions at its own noise levels: its gains
-/// (forward, backward) and posteriors, which the mismatched passes apply.
+/// The 6-state filter on the solutions at noise levels `theta` (optimal for them): its
+/// gains (forward, backward), which the mismatched passes apply, and its posteriors and
+/// NLL. At the filter's own levels it is what `reconstruct`'s filter does; at given
+/// levels it is the 6-state model's own passes ([`six_state_with_noise`]).
 struct FilterGains {
     forward: Vec<M63>,
     backward: Vec<M63>,
@@ -727,6 +694,7 @@ fn filter_gains(
     let n = solutions.len();
     let (mut forward, mut backward) = (vec![M63::zeros(); n], vec![M63::zeros(); n]);
     let (mut post_f, mut post_b) = (vec![prior; n], vec![prior; n]);
+    let mut nll = 0.0;
     let prior = || prior;
     let mut p = prior();
     for (i, sol) in solutions.iter().enumerate() {
@@ -737,7 +705,9 @@ fn filter_gains(
             prior()
         };
         forward[i] = gain(&p, &sol.h, &sol.r)?;
-        p = update(&p, &sol.h, &sol.r, None).0;
+        let (post, term) = update(&p, &sol.h, &sol.r, sol.forward.as_ref());
+        nll += term;
+        p = post;
         post_f[i] = p;
     }
     for i in (0..n).rev() {
@@ -749,7 +719,9 @@ fn filter_gains(
             prior()
         };
         backward[i] = gain(&p, &sol.h, &sol.r)?;
-        p = update(&p, &sol.h, &sol.r, None).0;
+        let (post, term) = update(&p, &sol.h, &sol.r, sol.backward.as_ref());
+        nll += term;
+        p = post;
         post_b[i] = p;
     }
     Some(FilterGains {
@@ -758,7 +730,7 @@ fn filter_gains(
         posteriors: Passes {
             forward: post_f,
             backward: post_b,
-            nll: 0.0,
+            nll,
         },
         prior: prior(),
         has_bias: (3..6).any(|i| prior()[(i, i)] > 0.0),
@@ -1459,7 +1431,9 @@ mod tests {
                 }
             })
             .collect();
-        let p = passes(&solutions, &intervals, &theta);
+        let p = filter_gains(&solutions, &intervals, &theta, prior())
+            .expect("positive definite")
+            .posteriors;
         // The sample at 177.3 s, inside the throw 160–200 s.
         let j = 1773;
         let node = sample_times[j];

@@ -765,11 +765,29 @@ pub fn evaluate_logs(args: &EvaluateRequest) -> Result<Outcome> {
             "every method: no throws of {} ± {} s between the {} solutions used (try --throw-tolerance)",
             args.throw_s, args.throw_tolerance_s, evaluation.summary.n_solutions
         ));
-    } else if evaluation.star_camera.is_none() {
-        context.unavailable.push(format!(
-            "star-camera difference: no bin has {} residuals",
-            args.min_per_bin
-        ));
+    } else {
+        if evaluation.star_camera.is_none() {
+            context.unavailable.push(format!(
+                "star-camera difference, the paper's eq. 4: no bin has {} residuals",
+                args.min_per_bin
+            ));
+        }
+        if evaluation.headline.is_none() {
+            let why = if loaded.theory.is_none() {
+                "it needs the instrument record's gyro white noise (the filter's own levels)"
+            } else if loaded
+                .residuals
+                .iter()
+                .all(|r| r.sigma_sc_roll_rad.is_none())
+            {
+                "it needs the roll residuals and the solutions' roll σ's (give the flight log with --flight, or star_camera.N.sigma_roll_rad in the instrument record)"
+            } else {
+                "the model could not be fitted to these residuals (no roll residuals, or a covariance that is not positive definite)"
+            };
+            context
+                .unavailable
+                .push(format!("star-camera headline: {why}"));
+        }
     }
     let report = Report::new(&evaluation, context);
     Ok(Outcome {

@@ -958,19 +958,8 @@ const HALF_SIGMAS: &str = r#"{"star_camera": {"stated_sigma_factor": 0.5}}"#;
 /// the flight is mis-recorded; the paper's eq. 4 is reported beside it and, on the
 /// correctly recorded flights, bounds the parent difference from above.
 ///
-/// Measured (this 2-core VM, release build), headline vs parent, the flight-data
-/// verdict's three ratios (UKF/headline, record/measured gyro white, stated/fitted
-/// solution σ):
-///
-/// | flight | parent | headline | eq. 4 | UKF | ratios | verdict |
-/// |---|---|---|---|---|---|---|
-/// | white noise, seed 4 | 10.40″ | 10.66″ (+2.5 %) | 11.40″ | 10.65″ | 1.00, 1.00, 1.13 | consistent |
-/// | white noise, seed 5 | 10.54″ | 10.79″ (+2.4 %) | 11.60″ | 10.68″ | 0.99, 1.00, 0.99 | consistent |
-/// | full noise, seed 4 | 11.48″ | 11.45″ (−0.3 %) | 16.55″ | 11.32″ | 0.99, 1.01, 1.12 | consistent |
-/// | full noise, seed 5 | 12.14″ | 12.09″ (−0.4 %) | 17.80″ | 11.40″ | 0.94, 1.01, 0.96 | consistent |
-/// | gyros 1.5× the record, seed 4 | 16.92″ | 16.75″ (−1.0 %) | 21.30″ | 11.32″ | 0.68, 0.67, 1.19 | over-confident |
-/// | gyros 2× the record, seed 4 | 22.22″ | 21.80″ (−1.9 %) | 28.31″ | 11.32″ | 0.52, 0.50, 1.19 | over-confident |
-/// | solutions claim half σ, seed 4 | 11.70″ | 11.60″ (−0.9 %) | 18.12″ | 11.16″ | 0.96, 1.01, 0.55 | over-confident |
+/// The measured figures of the seven flights are in `BENCHMARKS.md` (`gyrostar
+/// evaluate`): the headline within −4.4 % … +2.3 % of the parent difference.
 ///
 /// Cost: each flight is simulated once (≈ 30 s white noise, 65–90 s full noise),
 /// reconstructed once (6–50 s) and evaluated twice (≈ 10 s each).
