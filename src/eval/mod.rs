@@ -19,7 +19,6 @@ pub mod evaluation;
 pub mod metrics;
 pub mod plots;
 pub mod report;
-pub mod search;
 pub mod six_state;
 pub mod smoother;
 pub mod star_camera;

@@ -65,10 +65,10 @@
 use nalgebra::{Matrix3, Rotation3, SMatrix, SVector, Vector3};
 
 use crate::eval::metrics::AxisRms;
-use crate::eval::search::nelder_mead_restarts;
 use crate::eval::star_camera::ResidualSample;
 use crate::eval::throws::Throw;
 use crate::model::attitude::{Attitude, sky_difference};
+use crate::model::search::nelder_mead_restarts;
 use crate::model::time::Timestamp;
 
 type M6 = SMatrix<f64, 6, 6>;

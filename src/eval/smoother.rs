@@ -33,9 +33,9 @@
 //! "angles"` (the paper's average) should show.
 
 use crate::eval::metrics::AxisRms;
-use crate::eval::search::grid_pattern_newton;
 use crate::eval::star_camera::ResidualSample;
 use crate::eval::throws::Throw;
+use crate::model::search::grid_pattern_newton;
 use crate::model::time::Timestamp;
 
 /// A symmetric 2×2 covariance of (θ, b): `[P_θθ, P_θb, P_bb]`.

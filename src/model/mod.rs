@@ -5,6 +5,8 @@ pub mod astro;
 pub mod attitude;
 pub mod gyro;
 pub mod kinematics;
+pub mod power_law;
+pub mod search;
 pub mod sensor;
 #[cfg(test)]
 pub mod test_rng;

@@ -59,6 +59,7 @@ use serde::{Deserialize, Serialize};
 use std::f64::consts::{PI, TAU};
 
 use crate::Error;
+use crate::model::power_law::lorentzian_bank;
 use crate::model::time::SENSOR_RATE_HZ;
 use crate::model::units::arcsec_to_rad;
 use crate::validate::{config_error, require_non_negative, require_positive};
@@ -144,6 +145,11 @@ pub struct PowerLawNoise {
     started: bool,
 }
 
+/// The bank's top corner, `min(1000·f_knee, f_s/10)`.
+pub fn top_corner_hz(f_knee_hz: f64, sample_rate_hz: f64) -> f64 {
+    (TOP_CORNER_PER_KNEE * f_knee_hz).min(TOP_CORNER_PER_SAMPLE_RATE * sample_rate_hz)
+}
+
 /// `Ok` if α is in (0, 2), the slopes a sum of Lorentzians can make.
 fn require_alpha(field: &str, alpha: f64) -> Result<(), Error> {
     if alpha > 0.0 && alpha < 2.0 {
@@ -179,8 +185,7 @@ impl PowerLawNoise {
         require_alpha("alpha", alpha)?;
         require_positive("sample_rate_hz", sample_rate_hz)?;
         require_positive("f_min_hz", f_min_hz)?;
-        let f_top_hz =
-            (TOP_CORNER_PER_KNEE * f_knee_hz).min(TOP_CORNER_PER_SAMPLE_RATE * sample_rate_hz);
+        let f_top_hz = top_corner_hz(f_knee_hz, sample_rate_hz);
         if f_min_hz >= f_knee_hz || f_min_hz >= f_top_hz {
             return Err(config_error(
                 "f_min_hz",
@@ -244,9 +249,8 @@ impl PowerLawNoise {
     }
 }
 
-/// The corners `f_min·r^j` (r = 10^(1/3)) up to the first at or above `f_top`, their
-/// variances `v_j = n·f_knee^α·Δ·sin(πα/2)·f_j^(1−α)` with the edge corrections of the
-/// module documentation, and their step intervals.
+/// The bank of [`crate::model::power_law::lorentzian_bank`] at [`CORNERS_PER_DECADE`],
+/// with its step intervals.
 fn design_bank(
     white_psd: f64,
     f_knee_hz: f64,
@@ -255,25 +259,17 @@ fn design_bank(
     f_min_hz: f64,
     f_top_hz: f64,
 ) -> Vec<OuProcess> {
-    let log_step = std::f64::consts::LN_10 / CORNERS_PER_DECADE;
-    let ratio = log_step.exp();
-    let count = ((f_top_hz / f_min_hz).ln() / log_step).ceil() as usize + 1;
-    let scale = white_psd * f_knee_hz.powf(alpha) * log_step * (0.5 * PI * alpha).sin();
-    let low_edge_gain = 1.0 / (1.0 - ratio.powf(-(2.0 - alpha)));
-    let high_edge_gain = 1.0 / (1.0 - ratio.powf(-alpha));
-    (0..count)
-        .map(|j| {
-            let corner_hz = f_min_hz * (log_step * j as f64).exp();
-            let mut variance = scale * corner_hz.powf(1.0 - alpha);
-            if j == 0 {
-                variance *= low_edge_gain;
-            }
-            if j + 1 == count {
-                variance *= high_edge_gain;
-            }
-            ou_process(corner_hz, variance, sample_rate_hz)
-        })
-        .collect()
+    lorentzian_bank(
+        white_psd,
+        f_knee_hz,
+        alpha,
+        f_min_hz,
+        f_top_hz,
+        CORNERS_PER_DECADE,
+    )
+    .into_iter()
+    .map(|l| ou_process(l.corner_hz, l.variance, sample_rate_hz))
+    .collect()
 }
 
 /// An OU process of corner `corner_hz` and variance `variance`, stepped every

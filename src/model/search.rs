@@ -1,6 +1,7 @@
 //! The crate's derivative-free searches, for likelihoods of a few parameters whose
 //! gradients are not worth deriving: Nelder–Mead with restarts (the star-camera
-//! headline's fit, [`crate::eval::six_state`]) and a grid, pattern search and Newton
+//! headline's fit, [`crate::eval::six_state`], and the filter's noise fit,
+//! [`crate::calib::noise_fit`]) and a grid, pattern search and Newton
 //! polish in a 2-D box (the two-state model's per-axis fit, [`crate::eval::smoother`]).
 //! Deterministic: the same start gives the same point. Levenberg–Marquardt, for
 //! least squares with Jacobians, is [`crate::calib::lm`].
