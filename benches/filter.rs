@@ -9,7 +9,7 @@
 //!
 //! - `alone` (the default; `tools/bench-filter`): forward + backward + average of
 //!   `reconstruct_segmented`, or of `reconstruct` with `GYROSTAR_BENCH_SINGLE=1`, set by
-//!   `GYROSTAR_BENCH_HOURS` (default 1), `GYROSTAR_BENCH_STATES` (3 or 6, default 6),
+//!   `GYROSTAR_BENCH_HOURS` (default 1), `GYROSTAR_BENCH_STATES` (3, 6, or 24: the power-law bias bank; default 6),
 //!   `GYROSTAR_BENCH_THREADS` (default 1) and `GYROSTAR_BENCH_PASS_INTERVAL_S` (default 1,
 //!   the command's; 0 every sample). `GYROSTAR_BENCH_DUMP=FILE` writes the averaged
 //!   (dec, roll, ra) of every sample; `GYROSTAR_BENCH_COMPARE=FILE` prints the largest
@@ -121,12 +121,16 @@ fn alone() {
     let states = env("GYROSTAR_BENCH_STATES", 6.0) as usize;
     let threads = env("GYROSTAR_BENCH_THREADS", 1.0) as usize;
     let single = env("GYROSTAR_BENCH_SINGLE", 0.0) != 0.0;
-    let bias_model = if states == 3 {
-        BiasModel::None
-    } else {
-        BiasModel::RandomWalk {
-            sigma_rad_s_per_sqrt_s: arcsec_to_rad(0.01),
+    let bias_model = match states {
+        3 => BiasModel::None,
+        // The power-law bank `bias_model: power_law` builds for eq. 2 at 40″/s per
+        // sample, f_knee 5 mHz, α 1.25 (7 members per gyro).
+        24 => {
+            BiasModel::power_law(arcsec_to_rad(40.0) / 100.16f64.sqrt(), 5e-3, 1.25).expect("bank")
         }
+        _ => BiasModel::RandomWalk {
+            sigma_rad_s_per_sqrt_s: arcsec_to_rad(0.01),
+        },
     };
     let sim = simulate(&Scenario {
         duration_s: hours * 3600.0,

@@ -21,15 +21,21 @@
 //! value), so nothing is lost. The backward state is packed with its bias sign already
 //! flipped.
 
-use nalgebra::{SMatrix, SVector, Vector3};
+use nalgebra::{Matrix3, Matrix6, SMatrix, SVector, Vector3};
 
 use super::sigma_points::cholesky_lower_into;
-use super::ukf::{RA, ROLL, UkfState};
+use super::ukf::{RA, ROLL, StepModel, UkfState};
 use crate::model::units::{wrap_pi, wrap_two_pi};
 
 /// The length of a packed state of `n` states.
 pub const fn packed_len(n: usize) -> usize {
     n + n * (n + 1) / 2
+}
+
+/// The states a filter of `n` states packs: a bank (more than 6) packs its angles and
+/// summed biases.
+pub const fn packed_states(n: usize) -> usize {
+    if n > 6 { 6 } else { n }
 }
 
 /// The index of `P[r][c]` (`c ≤ r`) in the packed lower triangle.
@@ -62,6 +68,106 @@ pub fn pack_into<const N: usize>(state: &UkfState<N>, flip_bias: bool, out: &mut
             k += 1;
         }
     }
+}
+
+/// Packs `state` for the combination as `model` says ([`StepModel::packed_states`]): up
+/// to 6 states as they are, a bank's as its angles and summed biases
+/// ([`UkfState::summed`]), with the fast members' sums when it has fast members
+/// ([`UkfState::grouped`]).
+#[inline(always)]
+pub fn pack_state<const N: usize>(
+    state: &UkfState<N>,
+    flip_bias: bool,
+    model: &StepModel,
+    out: &mut [f64],
+) {
+    match model.packed_states(N) {
+        9 => pack_into(&state.grouped(&model.fast_members), flip_bias, out),
+        6 if N > 6 => pack_into(&state.summed(), flip_bias, out),
+        _ => pack_into(state, flip_bias, out),
+    }
+}
+
+/// The two-filter combination of a bank's packed (angles, summed bias, fast sum) states
+/// with the fast members' stationary prior removed: both passes start from it and the
+/// data hold them only loosely between solutions, so the plain combination would count
+/// it twice. The passes are combined as [`combine_packed`] does, then the prior
+/// `N(0, V)` of the fast sums `f = H·x` is taken out (an update by a measurement of
+/// variance −V, by Woodbury): `x' = x + P·Hᵀ·(V − H·P·Hᵀ)⁻¹·H·x`,
+/// `P' = P + P·Hᵀ·(V − H·P·Hᵀ)⁻¹·H·P`. `None` when a matrix is not positive definite.
+pub fn combine_removing_prior(
+    x_f: &[f64],
+    p_f: &[f64],
+    x_b: &[f64],
+    p_b: &[f64],
+    prior_var: &[f64; 3],
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    const M: usize = 9;
+    let p_f_at = |r: usize, c: usize| p_f[lower_index(r.max(c), r.min(c))];
+    let mut s = SMatrix::<f64, M, M>::zeros();
+    for r in 0..M {
+        for c in 0..=r {
+            s[(r, c)] = p_f[lower_index(r, c)] + p_b[lower_index(r, c)];
+        }
+    }
+    let mut l = SMatrix::<f64, M, M>::zeros();
+    if !cholesky_lower_into(&s, &mut l) {
+        return None;
+    }
+    let solve = |b: &mut [f64; M]| {
+        for i in 0..M {
+            let mut sum = b[i];
+            for k in 0..i {
+                sum -= l[(i, k)] * b[k];
+            }
+            b[i] = sum / l[(i, i)];
+        }
+    };
+    // W = L⁻¹·P_F for the columns wanted (the angles, the fast sums): the combined
+    // P[c][c'] = P_F[c][c'] − W_c·W_c', x[c] = x_F[c] + W_c·L⁻¹·(x_B − x_F).
+    const WANTED: [usize; 6] = [0, 1, 2, 6, 7, 8];
+    let mut w = [[0.0; M]; 6];
+    for (column, &c) in w.iter_mut().zip(&WANTED) {
+        for (r, entry) in column.iter_mut().enumerate() {
+            *entry = p_f_at(r, c);
+        }
+        solve(column);
+    }
+    let mut d = [0.0; M];
+    for r in 0..M {
+        d[r] = x_b[r] - x_f[r];
+    }
+    d[ROLL] = wrap_pi(d[ROLL]);
+    d[RA] = wrap_pi(d[RA]);
+    solve(&mut d);
+    let dot = |a: &[f64; M], b: &[f64; M]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+    let mut x = [0.0; 6];
+    let mut p = Matrix6::<f64>::zeros();
+    for i in 0..6 {
+        x[i] = x_f[WANTED[i]] + dot(&w[i], &d);
+        for j in 0..=i {
+            let value = p_f_at(WANTED[i], WANTED[j]) - dot(&w[i], &w[j]);
+            p[(i, j)] = value;
+            p[(j, i)] = value;
+        }
+    }
+    // The removal: with A the angles and F the fast sums, G = (V − P_FF)⁻¹,
+    // x_A += P_AF·G·x_F, diag(P_AA) += diag(P_AF·G·P_FA).
+    let p_ff: Matrix3<f64> = p.fixed_view::<3, 3>(3, 3).into_owned();
+    let v = Matrix3::from_diagonal(&Vector3::new(prior_var[0], prior_var[1], prior_var[2]));
+    let gap = (v - p_ff).cholesky()?;
+    let p_af: Matrix3<f64> = p.fixed_view::<3, 3>(0, 3).into_owned();
+    let shift = p_af * gap.solve(&Vector3::new(x[3], x[4], x[5]));
+    let correction = p_af * gap.solve(&p_af.transpose());
+    let mut angles = Vector3::new(x[0] + shift[0], x[1] + shift[1], x[2] + shift[2]);
+    let variance = Vector3::new(
+        p[(0, 0)] + correction[(0, 0)],
+        p[(1, 1)] + correction[(1, 1)],
+        p[(2, 2)] + correction[(2, 2)],
+    );
+    angles[ROLL] = wrap_pi(angles[ROLL]);
+    angles[RA] = wrap_two_pi(angles[RA]);
+    Some((angles, variance))
 }
 
 /// The combined angles (dec, roll, ra) and their variances (the diagonal of the

@@ -68,6 +68,13 @@ pub struct FilterConfig {
     pub sigma_beta: f64,
     /// Unscented-transform κ. Default 0.
     pub sigma_kappa: f64,
+    /// Every solution's σ's are multiplied by this before the filter uses them (a scale
+    /// fitted by `--fit noise`, [`crate::calib::noise_fit`]). Default 1.
+    pub solution_sigma_scale: f64,
+    /// A bias bank's members with `τ` below this are "fast": the combination removes their
+    /// stationary prior, which both passes hold ([`super::combine::combine_removing_prior`]).
+    /// Default 300 s.
+    pub bank_split_tau_s: f64,
     /// Core length of one segment of [`super::reconstruct_segmented`]. Default 3 h.
     pub segment_length_s: f64,
     /// Margin filtered on each side of a segment's core and then discarded; make it long
@@ -96,6 +103,8 @@ impl Default for FilterConfig {
             sigma_alpha: 1.0,
             sigma_beta: 2.0,
             sigma_kappa: 0.0,
+            solution_sigma_scale: 1.0,
+            bank_split_tau_s: 300.0,
             segment_length_s: 10800.0,
             overlap_s: 900.0,
             pass_output_interval_s: Some(0.0),
@@ -121,6 +130,12 @@ impl FilterConfig {
                 "gate_chi2",
                 "must be finite and > 0 (or null: off)",
             ));
+        }
+        if !positive(self.solution_sigma_scale) {
+            return Err(invalid("solution_sigma_scale", "must be finite and > 0"));
+        }
+        if !positive(self.bank_split_tau_s) {
+            return Err(invalid("bank_split_tau_s", "must be finite and > 0"));
         }
         if self.trusted_after_solutions < 2 {
             return Err(invalid("trusted_after_solutions", "must be ≥ 2"));

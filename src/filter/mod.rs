@@ -50,9 +50,9 @@ mod tests;
 
 pub use config::{Combination, FilterConfig};
 pub use error::FilterError;
-pub use inputs::{BiasModel, FilterInputs, GyroModel, GyroSample, StarCameraSolution};
+pub use inputs::{BiasBank, BiasModel, FilterInputs, GyroModel, GyroSample, StarCameraSolution};
 pub use output::{
     BiasEstimate, Estimate, Gap, Pass, Reconstruction, Rejection, Residual, SkyInnovation, Stats,
 };
-pub use reconstruct::{dead_reckon, reconstruct};
+pub use reconstruct::{dead_reckon, forward_innovations, reconstruct};
 pub use segments::{Segment, core_of, reconstruct_segment, reconstruct_segmented, segments};

@@ -52,6 +52,8 @@ pub struct SkyInnovation {
     pub sigma_droll_rad: f64,
     /// `νᵀ·S⁻¹·ν` (3 degrees of freedom).
     pub chi2: f64,
+    /// `ln det S` (with `chi2`, the innovation's Gaussian log-likelihood).
+    pub log_det_s: f64,
     /// Whether this pass's gate refused the solution.
     pub rejected: bool,
 }

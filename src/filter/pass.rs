@@ -27,12 +27,12 @@ use std::ops::Range;
 
 use nalgebra::Vector3;
 
-use super::combine::{combine_packed, lower_index, pack_into, packed_len};
+use super::combine::{combine_packed, combine_removing_prior, lower_index, pack_state, packed_len};
 use super::config::{Combination, FilterConfig};
 use super::error::FilterError;
 use super::inputs::{GyroSample, StarCameraSolution};
 use super::output::{BiasEstimate, Estimate, Pass, Rejection, SkyInnovation};
-use super::ukf::{DEC, RA, ROLL, StepModel, UkfState};
+use super::ukf::{BankSteps, DEC, RA, ROLL, StepModel, UkfState};
 use crate::model::attitude::Attitude;
 use crate::model::time::Timestamp;
 
@@ -100,6 +100,8 @@ struct PassState<const N: usize> {
     trusted: Vec<bool>,
     rejections: Vec<Rejection>,
     steps: usize,
+    /// A bias bank's step factors ([`BankSteps`]).
+    bank_steps: BankSteps,
 }
 
 impl<const N: usize> PassState<N> {
@@ -116,6 +118,7 @@ impl<const N: usize> PassState<N> {
             trusted: vec![false; fixes.len()],
             rejections: Vec::new(),
             steps: 0,
+            bank_steps: BankSteps::default(),
         }
     }
 }
@@ -170,9 +173,10 @@ impl PassContext<'_> {
             return Ok(());
         }
         let Some(current) = &mut pass.state else {
-            pass.state = Some(UkfState::from_fix(
+            pass.state = Some(UkfState::from_fix_for(
                 fix,
                 self.config.initial_bias_sigma_rad_s,
+                &self.step_model,
             ));
             pass.used = 1;
             return Ok(());
@@ -197,7 +201,11 @@ impl PassContext<'_> {
                 .is_some_and(|n| pass.consecutive_rejections > n)
             {
                 pass.consecutive_rejections = 0;
-                current.restart_from_fix(fix, self.config.initial_bias_sigma_rad_s);
+                current.restart_from_fix_for(
+                    fix,
+                    self.config.initial_bias_sigma_rad_s,
+                    &self.step_model,
+                );
                 pass.used = 1;
                 for j in pass.streak.drain(..) {
                     pass.trusted[j] = false;
@@ -224,9 +232,11 @@ impl PassContext<'_> {
         Ok(())
     }
 
+    #[allow(clippy::too_many_arguments)]
     fn predict<const N: usize>(
         &self,
         state: &mut Option<UkfState<N>>,
+        bank_steps: &mut BankSteps,
         reading: &Vector3<f64>,
         dt_s: f64,
         dt_full_s: f64,
@@ -238,7 +248,7 @@ impl PassContext<'_> {
         {
             *steps += 1;
             current
-                .predict(&self.step_model, reading, dt_s, dt_full_s)
+                .predict_with(&self.step_model, bank_steps, reading, dt_s, dt_full_s)
                 .map_err(|_| FilterError::NotPositiveDefinite {
                     t,
                     stage: "prediction",
@@ -278,6 +288,7 @@ impl PassContext<'_> {
                 let dt_s = seconds_between(t_now, t_fix);
                 self.predict(
                     &mut pass.state,
+                    &mut pass.bank_steps,
                     &reading,
                     dt_s,
                     dt_full_s,
@@ -291,6 +302,7 @@ impl PassContext<'_> {
             let dt_s = seconds_between(t_now, t_next);
             self.predict(
                 &mut pass.state,
+                &mut pass.bank_steps,
                 &reading,
                 dt_s,
                 dt_full_s,
@@ -332,6 +344,7 @@ impl PassContext<'_> {
                 let dt_s = seconds_between(t_fix, t_now);
                 self.predict(
                     &mut pass.state,
+                    &mut pass.bank_steps,
                     &reading,
                     dt_s,
                     dt_full_s,
@@ -344,6 +357,7 @@ impl PassContext<'_> {
             let dt_s = seconds_between(t_prev, t_now);
             self.predict(
                 &mut pass.state,
+                &mut pass.bank_steps,
                 &reading,
                 dt_s,
                 dt_full_s,
@@ -352,6 +366,19 @@ impl PassContext<'_> {
             )?;
         }
         Ok(())
+    }
+
+    /// The forward pass alone over the samples `run` with the solutions `fixes`: each
+    /// solution's innovation (`None`: it started the pass), for a likelihood.
+    pub fn forward_innovations<const N: usize>(
+        &self,
+        run: Range<usize>,
+        fixes: Range<usize>,
+    ) -> Result<Vec<Option<SkyInnovation>>, FilterError> {
+        let excluded = vec![false; fixes.len()];
+        let mut pass = PassState::<N>::new(fixes.start, &fixes, &excluded);
+        self.forward_over(&mut pass, &run, &fixes, run.clone(), |_, _| Ok(()))?;
+        Ok(pass.innovations)
     }
 
     /// Runs the forward and the backward pass over the samples `run` (`a..b+1`) with the
@@ -376,13 +403,14 @@ impl PassContext<'_> {
         let mut backward = PassState::<N>::new(fixes.end, &fixes, excluded);
         // Phase 1: F_k for k in keep below mid, B_k for k in keep from mid up, packed
         // (the backward ones with their bias sign flipped for the combination).
-        let mut forward_kept = KeptStates::<N>::with_capacity(mid - keep.start);
-        let mut backward_kept = KeptStates::<N>::with_capacity(keep.end - mid);
+        let packed = packed_len(self.step_model.packed_states(N));
+        let mut forward_kept = KeptStates::new(packed, mid - keep.start);
+        let mut backward_kept = KeptStates::new(packed, keep.end - mid);
         let (f, b) = rayon::join(
             || {
                 self.forward_over(&mut forward, &run, &fixes, run.start..mid, |k, state| {
                     if keep.contains(&k) {
-                        forward_kept.push(state.as_ref(), false);
+                        forward_kept.push(state.as_ref(), false, &self.step_model);
                     }
                     Ok(())
                 })
@@ -395,7 +423,7 @@ impl PassContext<'_> {
                     (mid..run.end).rev(),
                     |k, state| {
                         if keep.contains(&k) {
-                            backward_kept.push(state.as_ref(), true);
+                            backward_kept.push(state.as_ref(), true, &self.step_model);
                         }
                         Ok(())
                     },
@@ -423,8 +451,8 @@ impl PassContext<'_> {
                 self.forward_over(&mut forward, &run, &fixes, mid..run.end, |k, state| {
                     if keep.contains(&k) {
                         let forward = state.as_ref().map(|state| {
-                            pack_into(state, false, &mut live);
-                            &live[..packed_len(N)]
+                            pack_state(state, false, &self.step_model, &mut live);
+                            &live[..packed]
                         });
                         let backward = backward_kept.get(keep.end - 1 - k);
                         self.emit::<N>(k, forward, backward, &mut upper)?;
@@ -442,8 +470,8 @@ impl PassContext<'_> {
                     |k, state| {
                         if keep.contains(&k) {
                             let backward = state.as_ref().map(|state| {
-                                pack_into(state, true, &mut live);
-                                &live[..packed_len(N)]
+                                pack_state(state, true, &self.step_model, &mut live);
+                                &live[..packed]
                             });
                             let forward = forward_kept.get(k - keep.start);
                             self.emit::<N>(k, forward, backward, &mut lower)?;
@@ -489,23 +517,24 @@ impl PassContext<'_> {
         out: &mut RunOutput,
     ) -> Result<(), FilterError> {
         let t = self.gyro[k].t;
+        let n = self.step_model.packed_states(N);
         let averaged = match (forward, backward) {
             (Some(f), Some(b)) => Some(self.average::<N>(f, b, t, k)?),
-            (Some(only), None) | (None, Some(only)) => Some(packed_estimate::<N>(t, k, only)),
+            (Some(only), None) | (None, Some(only)) => Some(packed_estimate(t, k, only, n)),
             (None, None) => None,
         };
         out.averaged.extend(averaged);
         if self.keep(self.pass_interval_ns, k) {
             out.forward
-                .extend(forward.map(|f| packed_estimate::<N>(t, k, f)));
+                .extend(forward.map(|f| packed_estimate(t, k, f, n)));
             out.backward
-                .extend(backward.map(|b| packed_estimate::<N>(t, k, b)));
+                .extend(backward.map(|b| packed_estimate(t, k, b, n)));
         }
         if N > 3 && self.keep(self.bias_interval_ns, k) {
             out.bias_forward
-                .extend(forward.map(|f| bias_estimate::<N>(t, f)));
+                .extend(forward.map(|f| bias_estimate(t, f, n)));
             out.bias_backward
-                .extend(backward.map(|b| bias_estimate::<N>(t, b)));
+                .extend(backward.map(|b| bias_estimate(t, b, n)));
         }
         Ok(())
     }
@@ -522,10 +551,15 @@ impl PassContext<'_> {
             t,
             stage: "forward/backward combination",
         };
-        let (x_f, p_f) = forward.split_at(N);
-        let (x_b, p_b) = backward.split_at(N);
+        let n = self.step_model.packed_states(N);
+        let (x_f, p_f) = forward.split_at(n);
+        let (x_b, p_b) = backward.split_at(n);
         let (x, variance) = match self.config.combination {
-            Combination::FullState => combine_packed::<N>(x_f, p_f, x_b, p_b),
+            Combination::FullState if n == 9 => {
+                combine_removing_prior(x_f, p_f, x_b, p_b, &self.step_model.fast_prior_var)
+            }
+            Combination::FullState if n == 6 => combine_packed::<6>(x_f, p_f, x_b, p_b),
+            Combination::FullState => combine_packed::<3>(x_f, p_f, x_b, p_b),
             // The angles' block is the start of the mean and of the lower triangle.
             Combination::Angles => combine_packed::<3>(x_f, p_f, x_b, p_b),
         }
@@ -534,37 +568,45 @@ impl PassContext<'_> {
     }
 }
 
-/// The longest packed state (6 states).
-const MAX_PACKED: usize = packed_len(6);
+/// The longest packed state (9 states: a bank's).
+const MAX_PACKED: usize = packed_len(9);
 
 /// The packed states a pass keeps for the other's combination ([`pack_into`]), one per
 /// sample, `None` where the pass had no state.
-struct KeptStates<const N: usize> {
+struct KeptStates {
+    /// The length of one packed state.
+    len: usize,
     values: Vec<f64>,
     present: Vec<bool>,
 }
 
-impl<const N: usize> KeptStates<N> {
-    fn with_capacity(samples: usize) -> Self {
+impl KeptStates {
+    fn new(len: usize, samples: usize) -> Self {
         Self {
-            values: Vec::with_capacity(samples * packed_len(N)),
+            len,
+            values: Vec::with_capacity(samples * len),
             present: Vec::with_capacity(samples),
         }
     }
 
     #[inline]
-    fn push(&mut self, state: Option<&UkfState<N>>, flip_bias: bool) {
+    fn push<const N: usize>(
+        &mut self,
+        state: Option<&UkfState<N>>,
+        flip_bias: bool,
+        model: &StepModel,
+    ) {
         let start = self.values.len();
-        self.values.resize(start + packed_len(N), 0.0);
+        self.values.resize(start + self.len, 0.0);
         if let Some(state) = state {
-            pack_into(state, flip_bias, &mut self.values[start..]);
+            pack_state(state, flip_bias, model, &mut self.values[start..]);
         }
         self.present.push(state.is_some());
     }
 
     #[inline]
     fn get(&self, i: usize) -> Option<&[f64]> {
-        self.present[i].then(|| &self.values[i * packed_len(N)..(i + 1) * packed_len(N)])
+        self.present[i].then(|| &self.values[i * self.len..(i + 1) * self.len])
     }
 }
 
@@ -612,8 +654,8 @@ fn estimate(t: Timestamp, sample: usize, x: &Vector3<f64>, variance: &Vector3<f6
 }
 
 /// The estimate of one packed state.
-fn packed_estimate<const N: usize>(t: Timestamp, sample: usize, packed: &[f64]) -> Estimate {
-    let (x, p) = packed.split_at(N);
+fn packed_estimate(t: Timestamp, sample: usize, packed: &[f64], n: usize) -> Estimate {
+    let (x, p) = packed.split_at(n);
     let variance = Vector3::new(
         p[lower_index(0, 0)],
         p[lower_index(1, 1)],
@@ -623,11 +665,11 @@ fn packed_estimate<const N: usize>(t: Timestamp, sample: usize, packed: &[f64]) 
 }
 
 /// The bias estimate of one packed state (the backward one with its sign flipped back).
-fn bias_estimate<const N: usize>(t: Timestamp, packed: &[f64]) -> BiasEstimate {
-    let (x, p) = packed.split_at(N);
+fn bias_estimate(t: Timestamp, packed: &[f64], n: usize) -> BiasEstimate {
+    let (x, p) = packed.split_at(n);
     let mut bias = Vector3::zeros();
     let mut sigma = Vector3::zeros();
-    for r in 3..N {
+    for r in 3..n.min(6) {
         bias[r - 3] = x[r];
         sigma[r - 3] = p[lower_index(r, r)].max(0.0).sqrt();
     }

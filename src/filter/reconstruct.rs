@@ -42,8 +42,8 @@ use nalgebra::Vector3;
 use super::config::{FilterConfig, MAX_CONSENSUS_RERUNS};
 use super::error::FilterError;
 use super::inputs::{
-    BiasModel, FilterInputs, GyroModel, GyroSample, StarCameraSolution, validate_fix,
-    validate_gyro, validate_model,
+    BANK_STATES, FilterInputs, GyroModel, GyroSample, LARGE_BANK_STATES, StarCameraSolution,
+    validate_fix, validate_gyro, validate_model,
 };
 use super::output::{
     Gap, Pass, Reconstruction, Rejection, Residual, SkyInnovation, Stats, append_vec as append,
@@ -74,6 +74,13 @@ fn prepare(inputs: &FilterInputs, config: &FilterConfig) -> Result<Prepared, Fil
     }
     let mut fixes = inputs.fixes.to_vec();
     fixes.sort_by_key(|fix| (fix.t, fix.camera));
+    if config.solution_sigma_scale != 1.0 {
+        for fix in &mut fixes {
+            fix.sigma_ra_rad *= config.solution_sigma_scale;
+            fix.sigma_dec_rad *= config.solution_sigma_scale;
+            fix.sigma_roll_rad *= config.solution_sigma_scale;
+        }
+    }
     let mut gaps = Vec::new();
     for (k, pair) in inputs.gyro.windows(2).enumerate() {
         let duration_s = pair[1].t.seconds_since(pair[0].t);
@@ -326,17 +333,16 @@ fn dispatch(
     spans: &[SpanPlan],
 ) -> Result<Reconstruction, FilterError> {
     let prepared = prepare(inputs, config)?;
-    let n = match inputs.model.bias_model {
-        BiasModel::None => 3,
-        BiasModel::RandomWalk { .. } => 6,
-    };
+    let n = inputs.model.bias_model.states();
     let ctx = context(inputs, &prepared, config, n);
     let one =
         |(span, keep, window): &(Range<usize>, Range<usize>, (Timestamp, Option<Timestamp>))| {
-            if n == 3 {
-                run_span::<3>(&ctx, &prepared, span.clone(), keep.clone(), *window)
-            } else {
-                run_span::<6>(&ctx, &prepared, span.clone(), keep.clone(), *window)
+            let (span, keep) = (span.clone(), keep.clone());
+            match n {
+                3 => run_span::<3>(&ctx, &prepared, span, keep, *window),
+                6 => run_span::<6>(&ctx, &prepared, span, keep, *window),
+                BANK_STATES => run_span::<BANK_STATES>(&ctx, &prepared, span, keep, *window),
+                _ => run_span::<LARGE_BANK_STATES>(&ctx, &prepared, span, keep, *window),
             }
         };
     let parts: Vec<Reconstruction> = spans.iter().map(one).collect::<Result<_, _>>()?;
@@ -361,6 +367,43 @@ pub fn reconstruct(
     let n = inputs.gyro.len();
     let window = (inputs.gyro.first().map_or(Timestamp(0), |g| g.t), None);
     dispatch(inputs, config, &[(0..n, 0..n, window)])
+}
+
+/// The forward pass's innovation at every solution, each run between hard gaps filtered
+/// afresh (no consensus, no backward pass): what a likelihood of the filter's noise
+/// model needs ([`crate::calib::noise_fit`]). `None` where a solution started its run's
+/// pass; solutions outside the gyro span are left out.
+pub fn forward_innovations(
+    inputs: &FilterInputs,
+    config: &FilterConfig,
+) -> Result<Vec<Option<SkyInnovation>>, FilterError> {
+    let prepared = prepare(inputs, config)?;
+    let n = inputs.model.bias_model.states();
+    let ctx = context(inputs, &prepared, config, n);
+    let gyro = inputs.gyro;
+    let mut out = Vec::new();
+    let mut run_start = 0;
+    while run_start < gyro.len() {
+        let mut run_end = run_start + 1;
+        while run_end < gyro.len()
+            && gyro[run_end].t.seconds_since(gyro[run_end - 1].t) <= config.hard_gap_limit_s
+        {
+            run_end += 1;
+        }
+        let run = run_start..run_end;
+        run_start = run_end;
+        let (t_first, t_last) = (gyro[run.start].t, gyro[run.end - 1].t);
+        let fixes = ctx.fixes.partition_point(|f| f.t < t_first)
+            ..ctx.fixes.partition_point(|f| f.t <= t_last);
+        let innovations = match n {
+            3 => ctx.forward_innovations::<3>(run, fixes)?,
+            6 => ctx.forward_innovations::<6>(run, fixes)?,
+            BANK_STATES => ctx.forward_innovations::<BANK_STATES>(run, fixes)?,
+            _ => ctx.forward_innovations::<LARGE_BANK_STATES>(run, fixes)?,
+        };
+        out.extend(innovations);
+    }
+    Ok(out)
 }
 
 /// Dead reckoning with the filter's own step: from `start` at the first sample, the

@@ -43,6 +43,9 @@ pub struct Scenario {
     /// The readout lag as a whole number of samples.
     pub lag_samples: usize,
     pub bias_model: BiasModel,
+    /// A first-order Gauss–Markov drift added to each gyro's bias: `(τ, σ)` (s, rad/s),
+    /// drawn from its own seed.
+    pub bias_drift: Option<(f64, f64)>,
     pub seed: u64,
 }
 
@@ -62,6 +65,7 @@ impl Default for Scenario {
             fixes_on_samples: false,
             lag_samples: 0,
             bias_model: BiasModel::None,
+            bias_drift: None,
             seed: 1,
         }
     }
@@ -136,14 +140,24 @@ pub fn simulate_with(scenario: &Scenario, rate: fn(f64, f64) -> Vector3<f64>) ->
     }
     rates.push(rates[n - 2]);
     let mut rng = ChaCha8Rng::seed_from_u64(scenario.seed);
+    let mut drift_rng = ChaCha8Rng::seed_from_u64(scenario.seed ^ 0xd21f7);
+    let draw = |rng: &mut ChaCha8Rng| Vector3::new(normal(rng), normal(rng), normal(rng));
+    let mut drift = match scenario.bias_drift {
+        Some((_, sigma)) => draw(&mut drift_rng) * sigma,
+        None => Vector3::zeros(),
+    };
     let gyro = (0..n)
         .map(|k| {
             let described = rates[k.saturating_sub(scenario.lag_samples)];
-            let noise = Vector3::new(normal(&mut rng), normal(&mut rng), normal(&mut rng))
-                * scenario.gyro_noise_rad_s;
+            let noise = draw(&mut rng) * scenario.gyro_noise_rad_s;
+            let bias = scenario.bias_rad_s + drift;
+            if let (Some((tau_s, sigma)), Some(next)) = (scenario.bias_drift, times.get(k + 1)) {
+                let decay = (-next.seconds_since(times[k]) / tau_s).exp();
+                drift = drift * decay + draw(&mut drift_rng) * sigma * (1.0 - decay * decay).sqrt();
+            }
             GyroSample {
                 t: times[k],
-                rate_rad_s: scenario.gyro_box.read(&described, &scenario.bias_rad_s) + noise,
+                rate_rad_s: scenario.gyro_box.read(&described, &bias) + noise,
             }
         })
         .collect();

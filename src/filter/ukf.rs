@@ -33,7 +33,7 @@
 use nalgebra::{Matrix3, SMatrix, SVector, Vector3};
 
 use super::config::FilterConfig;
-use super::inputs::{BiasModel, GyroModel, StarCameraSolution};
+use super::inputs::{BiasBank, BiasModel, GyroModel, MAX_BANK_MEMBERS, StarCameraSolution};
 use super::output::SkyInnovation;
 use super::sigma_points::{SigmaWeights, cholesky_lower_into};
 use super::step::{MAX_POINTS, PointBatch, Trig};
@@ -59,8 +59,16 @@ pub struct StepModel {
     pub gap_rate_var: f64,
     /// Steps longer than this add the gap term.
     pub gap_limit_s: f64,
-    /// `σ_rw²`, bias variance growth per second.
+    /// `σ_rw²`, bias variance growth per second (0 for a bank, which steps its own).
     pub bias_var_per_s: f64,
+    /// A bank's members ([`UkfState::predict`] for more than 6 states).
+    pub bank: Option<BiasBank>,
+    /// A bank's "fast" members (`τ` below the config's `bank_split_tau_s`), whose sum the
+    /// passes keep beside the summed bias so that the combination can remove their
+    /// stationary prior, which both passes hold ([`super::combine::combine_removing_prior`]).
+    pub fast_members: [bool; MAX_BANK_MEMBERS],
+    /// The fast members' summed stationary variance per gyro, (rad/s)² (0: none).
+    pub fast_prior_var: [f64; 3],
     /// The sigma points' weights.
     pub weights: SigmaWeights,
 }
@@ -73,18 +81,36 @@ impl StepModel {
         let variances = density.component_mul(&density);
         let rate_noise_density = m * Matrix3::from_diagonal(&variances) * m.transpose();
         let gap_rate_var = config.gap_rate_sigma_rad_s * config.gap_rate_sigma_rad_s;
-        let bias_var_per_s = match model.bias_model {
-            BiasModel::None => 0.0,
+        let (bias_var_per_s, bank) = match model.bias_model {
+            BiasModel::None => (0.0, None),
             BiasModel::RandomWalk {
                 sigma_rad_s_per_sqrt_s,
-            } => sigma_rad_s_per_sqrt_s * sigma_rad_s_per_sqrt_s,
+            } => (sigma_rad_s_per_sqrt_s * sigma_rad_s_per_sqrt_s, None),
+            BiasModel::Bank(bank) => (0.0, Some(bank)),
         };
+        // A bank's sigma points span the angles and the three summed biases.
+        let n = if bank.is_some() { 6 } else { n };
+        let mut fast_members = [false; MAX_BANK_MEMBERS];
+        let mut fast_prior_var = [0.0; 3];
+        if let Some(bank) = &bank {
+            for k in 1..bank.members {
+                if 1.0 / bank.rate_per_s[k] < config.bank_split_tau_s {
+                    fast_members[k] = true;
+                    for (g, v) in fast_prior_var.iter_mut().enumerate() {
+                        *v += bank.variance[k][g];
+                    }
+                }
+            }
+        }
         Self {
             camera_from_gyro_scaled: m,
             rate_noise_density,
             gap_rate_var,
             gap_limit_s: config.gap_limit_s,
             bias_var_per_s,
+            bank,
+            fast_members,
+            fast_prior_var,
             weights: SigmaWeights::new(
                 n,
                 config.sigma_alpha,
@@ -96,6 +122,18 @@ impl StepModel {
 }
 
 impl StepModel {
+    /// The states a pass of `n` states packs for the combination: its own up to 6; a
+    /// bank's angles and summed biases, and the fast members' sum when it has any.
+    pub fn packed_states(&self, n: usize) -> usize {
+        if n <= 6 {
+            n
+        } else if self.fast_prior_var.iter().any(|v| *v > 0.0) {
+            9
+        } else {
+            6
+        }
+    }
+
     /// The camera-frame rate-noise density a step of the held reading `dt_full_s` long
     /// adds per second, rad²/s: `M·diag(d²)·Mᵀ`, plus `σ_gap²·dt_full·I` when the step is
     /// longer than the gap limit.
@@ -106,6 +144,63 @@ impl StepModel {
         } else {
             self.rate_noise_density
         }
+    }
+}
+
+/// `to[i] += from[i]` (a loop the compiler vectorises).
+#[inline(always)]
+fn add_into(to: &mut [f64], from: &[f64]) {
+    for (t, f) in to.iter_mut().zip(from) {
+        *t += f;
+    }
+}
+
+/// A bank's factors for one step length: each member's decay `Φ = e^(−dt/τ)` (1 for the
+/// random walk) and each gyro's added variance.
+#[derive(Copy, Clone, Debug)]
+pub struct BankStep {
+    dt_bits: u64,
+    decay: [f64; MAX_BANK_MEMBERS],
+    added: [[f64; 3]; MAX_BANK_MEMBERS],
+}
+
+/// The factors of the last two step lengths a pass met (the gyro clock's steps and the
+/// parts of a step split at a solution), so that most steps take no exponential.
+#[derive(Clone, Debug, Default)]
+pub struct BankSteps {
+    recent: [Option<BankStep>; 2],
+    next: usize,
+}
+
+impl BankSteps {
+    /// The factors for a step of `dt_s`.
+    #[inline]
+    fn of(&mut self, bank: &BiasBank, dt_s: f64) -> BankStep {
+        let bits = dt_s.to_bits();
+        for step in self.recent.iter().flatten() {
+            if step.dt_bits == bits {
+                return *step;
+            }
+        }
+        let mut step = BankStep {
+            dt_bits: bits,
+            decay: [1.0; MAX_BANK_MEMBERS],
+            added: [[0.0; 3]; MAX_BANK_MEMBERS],
+        };
+        for g in 0..3 {
+            step.added[0][g] = bank.random_walk_var_per_s[g] * dt_s;
+        }
+        for k in 1..bank.members {
+            let rate_dt = bank.rate_per_s[k] * dt_s;
+            step.decay[k] = (-rate_dt).exp();
+            let fraction = -(-2.0 * rate_dt).exp_m1();
+            for g in 0..3 {
+                step.added[k][g] = bank.variance[k][g] * fraction;
+            }
+        }
+        self.recent[self.next] = Some(step);
+        self.next = (self.next + 1) % self.recent.len();
+        step
     }
 }
 
@@ -151,14 +246,208 @@ impl<const N: usize> UkfState<N> {
         }
     }
 
-    /// The bias part of the mean (zero for the 3-state filter).
+    /// The bias part of the mean (zero for the 3-state filter; for a bank, each gyro's
+    /// members summed).
     #[inline]
     pub fn bias(&self) -> Vector3<f64> {
         let mut bias = Vector3::zeros();
         for r in 3..N {
-            bias[r - 3] = self.x[r];
+            bias[(r - 3) % 3] += self.x[r];
         }
         bias
+    }
+
+    /// [`UkfState::from_fix`] for the model's bias: a bank's random walk gets the bias
+    /// prior `bias_sigma_rad_s`, its Gauss–Markov members their stationary variances.
+    pub fn from_fix_for(
+        fix: &StarCameraSolution,
+        bias_sigma_rad_s: f64,
+        model: &StepModel,
+    ) -> Self {
+        let mut state = Self::from_fix(fix, bias_sigma_rad_s);
+        if N > 6 {
+            let bank = model.bank.as_ref();
+            let members = bank.map_or(1, |b| b.members);
+            for r in 6..N {
+                let (k, g) = ((r - 3) / 3, (r - 3) % 3);
+                state.p[(r, r)] = match bank {
+                    Some(bank) if k < members => bank.variance[k][g],
+                    _ => 0.0,
+                };
+            }
+        }
+        state
+    }
+
+    /// [`UkfState::restart_from_fix`] for the model's bias (every member's mean kept).
+    pub fn restart_from_fix_for(
+        &mut self,
+        fix: &StarCameraSolution,
+        bias_sigma_rad_s: f64,
+        model: &StepModel,
+    ) {
+        let kept = self.x;
+        *self = Self::from_fix_for(fix, bias_sigma_rad_s, model);
+        for r in 3..N {
+            self.x[r] = kept[r];
+        }
+    }
+
+    /// The angles and each gyro's summed bias (for up to 6 states, the state itself).
+    pub fn summed(&self) -> UkfState<6> {
+        self.projection(N).0
+    }
+
+    /// The angles, each gyro's summed bias and the sum of its members marked `fast`
+    /// (member `k` of gyro `g` is state `3 + 3k + g`): `z = T·x`, `P_z = T·P·Tᵀ`.
+    pub fn grouped(&self, fast: &[bool; MAX_BANK_MEMBERS]) -> UkfState<9> {
+        let members = (N - 3) / 3;
+        let p = self.p.as_slice();
+        // P·Tᵀ by columns (P is column-major): the angles' columns, then the sums.
+        let mut pt = [[0.0f64; N]; 9];
+        for (j, column) in pt.iter_mut().enumerate().take(3) {
+            column.copy_from_slice(&p[j * N..(j + 1) * N]);
+        }
+        for k in 0..members {
+            for g in 0..3 {
+                let from = &p[(3 + 3 * k + g) * N..(4 + 3 * k + g) * N];
+                add_into(&mut pt[3 + g], from);
+                if fast[k] {
+                    add_into(&mut pt[6 + g], from);
+                }
+            }
+        }
+        let mut z = UkfState::<9> {
+            x: SVector::zeros(),
+            p: SMatrix::zeros(),
+        };
+        for (j, column) in pt.iter().enumerate() {
+            for i in 0..3 {
+                z.p[(i, j)] = column[i];
+            }
+            for k in 0..members {
+                for g in 0..3 {
+                    let value = column[3 + 3 * k + g];
+                    z.p[(3 + g, j)] += value;
+                    if fast[k] {
+                        z.p[(6 + g, j)] += value;
+                    }
+                }
+            }
+        }
+        z.p = (z.p + z.p.transpose()) * 0.5;
+        for i in 0..3 {
+            z.x[i] = self.x[i];
+        }
+        for k in 0..members {
+            for g in 0..3 {
+                z.x[3 + g] += self.x[3 + 3 * k + g];
+                if fast[k] {
+                    z.x[6 + g] += self.x[3 + 3 * k + g];
+                }
+            }
+        }
+        z
+    }
+
+    /// The angles and each gyro's summed bias of a bank's state over its first `rows`
+    /// states (the rest are empty), with `C = P·Sᵀ` (`S` the summing map) by columns.
+    fn projection(&self, rows: usize) -> (UkfState<6>, [[f64; N]; 6]) {
+        let members = (rows - 3) / 3;
+        let p = self.p.as_slice();
+        let mut c = [[0.0f64; N]; 6];
+        for (j, column) in c.iter_mut().enumerate().take(3) {
+            column[..rows].copy_from_slice(&p[j * N..j * N + rows]);
+        }
+        for k in 0..members {
+            for g in 0..3 {
+                let col = 3 + 3 * k + g;
+                add_into(&mut c[3 + g][..rows], &p[col * N..col * N + rows]);
+            }
+        }
+        let mut z = UkfState::<6> {
+            x: SVector::zeros(),
+            p: SMatrix::zeros(),
+        };
+        for (j, column) in c.iter().enumerate() {
+            for i in 0..3 {
+                z.p[(i, j)] = column[i];
+            }
+            for k in 0..members {
+                for g in 0..3 {
+                    z.p[(3 + g, j)] += column[3 + 3 * k + g];
+                }
+            }
+        }
+        z.p = (z.p + z.p.transpose()) * 0.5;
+        for i in 0..3 {
+            z.x[i] = self.x[i];
+        }
+        for k in 0..members {
+            for g in 0..3 {
+                z.x[3 + g] += self.x[3 + 3 * k + g];
+            }
+        }
+        (z, c)
+    }
+
+    /// The prediction of a bank's state (Morelande and Ristic's reduced sigma-point
+    /// filter for a partially linear model): the angles' step depends on the state only
+    /// through the angles and the summed biases `z = S·x`, so the unscented transform runs
+    /// on `z` (13 points, [`UkfState::predict`]'s own code); the members' covariance with
+    /// the angle increment follows by linear regression on `z`,
+    /// `Cov(x, Δ) = P·Sᵀ·P_zz⁻¹·Cov(z, Δ)`; and the members step exactly,
+    /// `y' = Φ·y + w` (`Φ = e^(−dt/τ)`, `Var w = v·(1 − Φ²)`; the random walk `σ²·dt`).
+    fn predict_bank(
+        &mut self,
+        model: &StepModel,
+        bank: &BiasBank,
+        steps: &mut BankSteps,
+        reading_rad_s: &Vector3<f64>,
+        dt_s: f64,
+        dt_full_s: f64,
+    ) -> Result<(), NotPositiveDefinite> {
+        let rows = (3 + 3 * bank.members).min(N);
+        let (mut z, c) = self.projection(rows);
+        let before = z.p;
+        let cross = z.predict_cross(model, reading_rad_s, dt_s, dt_full_s)?;
+        let gain = before.cholesky().ok_or(NotPositiveDefinite)?.solve(&cross);
+        let step = steps.of(bank, dt_s);
+        let decay = |r: usize| step.decay[(r - 3) / 3];
+        // The members' rows of the angle block: (P[r, a] + Cov(y_r, Δ_a))·Φ_r.
+        for r in 3..rows {
+            let phi = decay(r);
+            for a in 0..3 {
+                let mut shift = 0.0;
+                for (j, column) in c.iter().enumerate() {
+                    shift += column[r] * gain[(j, a)];
+                }
+                let moved = (self.p[(r, a)] + shift) * phi;
+                self.p[(r, a)] = moved;
+                self.p[(a, r)] = moved;
+            }
+        }
+        // The members' block: Φ·P·Φ + Q, column by column.
+        let p = self.p.as_mut_slice();
+        for col in 3..rows {
+            let phi_col = decay(col);
+            let column = &mut p[col * N..col * N + rows];
+            for (r, value) in column.iter_mut().enumerate().skip(3) {
+                *value *= step.decay[(r - 3) / 3] * phi_col;
+            }
+            let (k, g) = ((col - 3) / 3, (col - 3) % 3);
+            column[col] += step.added[k][g];
+        }
+        for r in 3..rows {
+            self.x[r] *= decay(r);
+        }
+        for a in 0..3 {
+            for b in 0..3 {
+                self.p[(a, b)] = z.p[(a, b)];
+            }
+            self.x[a] = z.x[a];
+        }
+        Ok(())
     }
 
     /// The same state with the bias sign flipped (mean and angle–bias covariance): the
@@ -190,6 +479,45 @@ impl<const N: usize> UkfState<N> {
         dt_s: f64,
         dt_full_s: f64,
     ) -> Result<(), NotPositiveDefinite> {
+        self.predict_with(
+            model,
+            &mut BankSteps::default(),
+            reading_rad_s,
+            dt_s,
+            dt_full_s,
+        )
+    }
+
+    /// [`UkfState::predict`] with a bank's per-step factors kept in `steps` between calls
+    /// (a pass keeps one: its steps have a few lengths).
+    #[inline]
+    pub fn predict_with(
+        &mut self,
+        model: &StepModel,
+        steps: &mut BankSteps,
+        reading_rad_s: &Vector3<f64>,
+        dt_s: f64,
+        dt_full_s: f64,
+    ) -> Result<(), NotPositiveDefinite> {
+        if N > 6
+            && let Some(bank) = &model.bank
+        {
+            return self.predict_bank(model, bank, steps, reading_rad_s, dt_s, dt_full_s);
+        }
+        self.predict_cross(model, reading_rad_s, dt_s, dt_full_s)
+            .map(|_| ())
+    }
+
+    /// [`UkfState::predict`] for up to 6 states, returning `Cov(x, Δ)`: each state's
+    /// covariance with the step's angle increment (the part a bank's members need).
+    #[inline]
+    fn predict_cross(
+        &mut self,
+        model: &StepModel,
+        reading_rad_s: &Vector3<f64>,
+        dt_s: f64,
+        dt_full_s: f64,
+    ) -> Result<SMatrix<f64, N, 3>, NotPositiveDefinite> {
         #[cfg(target_arch = "x86_64")]
         if super::step::widest_lanes() {
             // SAFETY: the CPU has AVX-512F (checked by `widest_lanes`).
@@ -211,7 +539,7 @@ impl<const N: usize> UkfState<N> {
         reading_rad_s: &Vector3<f64>,
         dt_s: f64,
         dt_full_s: f64,
-    ) -> Result<(), NotPositiveDefinite> {
+    ) -> Result<SMatrix<f64, N, 3>, NotPositiveDefinite> {
         self.predict_lanes::<6, 14>(model, reading_rad_s, dt_s, dt_full_s)
     }
 
@@ -225,7 +553,7 @@ impl<const N: usize> UkfState<N> {
         reading_rad_s: &Vector3<f64>,
         dt_s: f64,
         dt_full_s: f64,
-    ) -> Result<(), NotPositiveDefinite> {
+    ) -> Result<SMatrix<f64, N, 3>, NotPositiveDefinite> {
         self.predict_lanes::<8, 16>(model, reading_rad_s, dt_s, dt_full_s)
     }
 
@@ -240,7 +568,7 @@ impl<const N: usize> UkfState<N> {
         reading_rad_s: &Vector3<f64>,
         dt_s: f64,
         dt_full_s: f64,
-    ) -> Result<(), NotPositiveDefinite> {
+    ) -> Result<SMatrix<f64, N, 3>, NotPositiveDefinite> {
         self.predict_lanes::<8, 16>(model, reading_rad_s, dt_s, dt_full_s)
     }
 
@@ -254,7 +582,7 @@ impl<const N: usize> UkfState<N> {
         reading_rad_s: &Vector3<f64>,
         dt_s: f64,
         dt_full_s: f64,
-    ) -> Result<(), NotPositiveDefinite> {
+    ) -> Result<SMatrix<f64, N, 3>, NotPositiveDefinite> {
         let mut l = SMatrix::<f64, N, N>::zeros();
         if !cholesky_lower_into(&self.p, &mut l) {
             return Err(NotPositiveDefinite);
@@ -369,7 +697,13 @@ impl<const N: usize> UkfState<N> {
         self.x[DEC] += centre[0] + mean_shift[0];
         self.x[ROLL] = wrap_pi(self.x[ROLL] + centre[1] + mean_shift[1]);
         self.x[RA] = wrap_two_pi(self.x[RA] + centre[2] + mean_shift[2]);
-        Ok(())
+        let mut cross = SMatrix::<f64, N, 3>::zeros();
+        for r in 0..N {
+            for a in 0..3 {
+                cross[(r, a)] = cross_scale * x_cross[a][r];
+            }
+        }
+        Ok(cross)
     }
 
     /// The innovation of a solution against this (predicted) state, and, unless the gate
@@ -402,6 +736,7 @@ impl<const N: usize> UkfState<N> {
             sigma_dxdec_rad: s[(2, 2)].sqrt() * cos_dec,
             sigma_droll_rad: s[(1, 1)].sqrt(),
             chi2,
+            log_det_s: 2.0 * s_chol.l_dirty().diagonal().map(f64::ln).sum(),
             rejected,
         };
         if rejected {
@@ -413,6 +748,14 @@ impl<const N: usize> UkfState<N> {
         self.x += gain * nu;
         self.x[ROLL] = wrap_pi(self.x[ROLL]);
         self.x[RA] = wrap_two_pi(self.x[RA]);
+        if N > 6 {
+            // Joseph form expanded, N² not N³: P − K·(HP) − (HP)ᵀ·Kᵀ + K·S·Kᵀ.
+            let k_hp = gain * p_ht.transpose();
+            let k_s_k = gain * s * gain.transpose();
+            let p = self.p - k_hp - k_hp.transpose() + k_s_k;
+            self.p = (p + p.transpose()) * 0.5;
+            return Ok(innovation);
+        }
         // Joseph form: (I − K·H)·P·(I − K·H)ᵀ + K·R·Kᵀ.
         let mut i_kh = SMatrix::<f64, N, N>::identity();
         for r_ in 0..N {

@@ -5,6 +5,7 @@
 //! benchmarks (`benches/filter.rs`) run on the same flight as these tests.
 
 mod accuracy;
+mod bank;
 mod outliers;
 mod passes;
 mod robustness;
