@@ -27,6 +27,9 @@ pub struct CalibConfig {
     pub fit_gains: bool,
     /// Also fit the readout lag (`--fit lag`). Default false.
     pub fit_readout_lag: bool,
+    /// Also fit the filter's noise model (`--fit noise`, [`super::noise_fit`]): the gyro
+    /// white density, the bias process, the solutions' σ scale. Default false.
+    pub fit_noise: bool,
     /// Where the fit starts. Default `closed_form`.
     pub first_guess: FirstGuessKind,
     /// Prior σ of each misalignment angle, centred on 0 (paper §5: 0.5°).
@@ -71,6 +74,7 @@ impl Default for CalibConfig {
         Self {
             fit_gains: false,
             fit_readout_lag: false,
+            fit_noise: false,
             first_guess: FirstGuessKind::ClosedForm,
             misalignment_prior_sigma_rad: deg_to_rad(0.5),
             rotation_prior_sigma_rad: deg_to_rad(10.0),

@@ -14,7 +14,8 @@
 //! - [`uncertainty`]: σ's, correlations, and which directions the motion leaves unseen;
 //! - [`fit`]: the whole calibration ([`calibrate`]);
 //! - [`config`]: the settings (the one serde type);
-//! - [`white_level`]: each gyro's white-noise density from its own spectrum.
+//! - [`white_level`]: each gyro's white-noise density from its own spectrum;
+//! - [`noise_fit`]: the filter's noise model by maximum likelihood of its innovations.
 //!
 //! **Why one pass per iteration.** A residual at solution i depends on the angles through
 //! the whole stretch of gyro data the pass has integrated before it, so finite
@@ -27,6 +28,7 @@ pub mod error;
 pub mod first_guess;
 pub mod fit;
 pub mod lm;
+pub mod noise_fit;
 pub mod params;
 pub mod problem;
 pub mod report;

@@ -166,11 +166,9 @@ impl<'a> Problem<'a> {
     /// The residuals and their Jacobian at `params`: one forward and one backward pass
     /// per run, in parallel.
     pub fn evaluate(&self, params: &BoxParams) -> Result<Evaluation, CalibError> {
-        let model = self.gyro_model(params)?;
-        let states = match model.bias_model {
-            BiasModel::None => 3,
-            BiasModel::RandomWalk { .. } => 6,
-        };
+        let mut model = self.gyro_model(params)?;
+        model.bias_model = model.bias_model.for_calibration();
+        let states = model.bias_model.states();
         let step_model = StepModel::new(&model, &self.filter, states);
         let scaled_derivatives =
             params

@@ -131,6 +131,9 @@ pub struct CalibrationReport {
     pub read_s: f64,
     /// Seconds fitting.
     pub fit_s: f64,
+    /// With `--fit noise`: the filter's noise model from the flight ([`super::noise_fit`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub noise: Option<super::noise_fit::NoiseFitReport>,
 }
 
 fn finite(x: f64) -> Option<f64> {
@@ -291,6 +294,7 @@ impl CalibrationReport {
                 .collect(),
             read_s,
             fit_s,
+            noise: None,
         }
     }
 
@@ -372,6 +376,21 @@ impl CalibrationReport {
         r.insert("first_guess".into(), json(&self.first_guess));
         r.insert("windows".into(), json(&self.windows));
         r.insert("note".into(), self.note.clone());
+        if let Some(noise) = &self.noise {
+            for p in &noise.parameters {
+                let name = if p.name == "solution_sigma_scale" {
+                    "solution_sigma_scale".to_string()
+                } else {
+                    key(&p.name)
+                };
+                r.insert(name.clone(), format_f64(p.value));
+                r.insert(
+                    format!("{name}_sigma"),
+                    p.sigma.map_or_else(|| "null".into(), format_f64),
+                );
+            }
+            r.insert("noise_fit".into(), json(noise));
+        }
         r
     }
 }

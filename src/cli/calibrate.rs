@@ -23,7 +23,7 @@ pub struct Args {
     /// Output: a reconstruction config with the fitted angles and the report (JSON).
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Also fit these (comma-separated): gains, lag.
+    /// Also fit these (comma-separated): gains, lag, noise (the filter's noise model: gyro white density, bias process, solutions' σ scale).
     #[arg(long, value_delimiter = ',')]
     pub fit: Vec<FitExtra>,
 }
@@ -136,5 +136,36 @@ pub fn summary_text(r: &CalibrationReport) -> String {
         ));
     }
     s.push_str(&format!("  {}\n", r.note));
+    if let Some(noise) = &r.noise {
+        s.push_str(&format!(
+            "  noise model ({} bias), {} innovations in {} pieces, {} filter runs, {:.1} s: NLL {:.1} (record's {:.1})\n",
+            noise.bias_model,
+            noise.innovations,
+            noise.chunks,
+            noise.evaluations,
+            noise.fit_s,
+            noise.nll,
+            noise.nll_prior
+        ));
+        for p in &noise.parameters {
+            let sigma = match p.sigma {
+                Some(sigma) if p.name == "bias_alpha" => format!("σ {sigma:.3}"),
+                Some(sigma) => format!("σ {:.1} %", 100.0 * sigma),
+                None => "σ unbounded".into(),
+            };
+            s.push_str(&format!(
+                "  {:<36} {:<12.5e} record {:<12.5e} ×{:<7.3} {sigma}{}\n",
+                p.name,
+                p.value,
+                p.prior,
+                p.value / p.prior,
+                if p.determined {
+                    ""
+                } else {
+                    "  not determined: the record's value kept"
+                }
+            ));
+        }
+    }
     s
 }

@@ -29,7 +29,7 @@ pub struct Args {
     /// Fit the box's orientation angles first (`gyrostar calibrate`), then reconstruct with them.
     #[arg(long)]
     pub calibrate: bool,
-    /// With --calibrate, also fit these (comma-separated): gains, lag.
+    /// With --calibrate, also fit these (comma-separated): gains, lag, noise (the filter's noise model: gyro white density, bias process, solutions' σ scale).
     #[arg(long, value_delimiter = ',', requires = "calibrate")]
     pub fit: Vec<FitExtra>,
 }

@@ -38,6 +38,11 @@ pub struct TheoryInputs {
     /// (`reconstruct`'s `reconstruction` record,
     /// `gyro_box.X.measured_white_noise_rad_s_per_sqrt_hz`), rad/s/√Hz.
     pub measured_gyro_white_rad_s_per_sqrt_hz: Option<[f64; 3]>,
+    /// The white density the filter ran with, where the reconstruction says
+    /// (`reconstruction` record; it differs from the instrument's after `--fit noise`).
+    pub filter_gyro_white_rad_s_per_sqrt_hz: Option<f64>,
+    /// The scale the filter put on the solutions' σ's (`reconstruction` record; 1 if absent).
+    pub filter_solution_sigma_scale: f64,
 }
 
 /// Everything the evaluation reads, as plain slices.
@@ -145,10 +150,12 @@ pub struct Consistency {
 pub struct FlightConsistency {
     /// The UKF estimate over the star-camera headline: the pointing σ's it claims.
     pub ukf_over_headline: f64,
-    /// The filter's gyro white density (the record's) over the one measured from the
-    /// gyros' spectrum (None: not measured).
+    /// The filter's gyro white density (the one it ran with: the reconstruction's
+    /// record, else the instrument's) over the one measured from the gyros' spectrum
+    /// (None: not measured).
     pub gyro_white_record_over_measured: Option<f64>,
-    /// The solutions' stated σ's over their real ones (1 / the fitted σ scale), and
+    /// The solutions' σ's as the filter used them (stated, times its scale) over their
+    /// real ones (the filter's scale / the headline's fitted σ scale), and
     /// whether it is off 1 by more than three times its own 1σ (only then does it count).
     pub solution_sigma_stated_over_fitted: f64,
     pub solution_sigma_significant: bool,
@@ -380,15 +387,21 @@ pub fn evaluate(inputs: &EvalInputs<'_>, options: &EvalOptions) -> Evaluation {
                 .as_ref()
                 .filter(|h| h.rms.pooled_rad > 0.0)
                 .map(|h| {
+                    // What the filter was told: its own model where the reconstruction
+                    // records it, else the instrument's.
                     let white = inputs.theory.and_then(|t| {
                         let measured = t.measured_gyro_white_rad_s_per_sqrt_hz?;
                         let mean = (measured.iter().map(|d| d * d).sum::<f64>() / 3.0).sqrt();
-                        Some(t.gyro_white_noise_rad_s_per_sqrt_hz / mean)
+                        let told = t
+                            .filter_gyro_white_rad_s_per_sqrt_hz
+                            .unwrap_or(t.gyro_white_noise_rad_s_per_sqrt_hz);
+                        Some(told / mean)
                     });
+                    let filter_scale = inputs.theory.map_or(1.0, |t| t.filter_solution_sigma_scale);
                     FlightConsistency::new(
                         u.rms.pooled_rad / h.rms.pooled_rad,
                         white,
-                        1.0 / h.sigma_scale,
+                        filter_scale / h.sigma_scale,
                         h.sigma_scale_ln_sigma,
                     )
                 });

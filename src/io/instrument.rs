@@ -26,6 +26,12 @@ pub enum BiasModelKind {
     None,
     /// A random walk per gyro: the 6-state filter.
     RandomWalk,
+    /// Eq. 2's power law `n·(f_knee/f)^α` as a bank of Gauss–Markov states per gyro
+    /// (`bias_f_knee_hz`, `bias_alpha`; `n` from the white level).
+    PowerLaw,
+    /// An oracle for simulated flights: the simulator's own bias bank, built from the
+    /// flight's `truth` record (`gyro_box.X.noise_*`).
+    SimulatedBank,
 }
 
 impl BiasModelKind {
@@ -34,6 +40,8 @@ impl BiasModelKind {
         match self {
             BiasModelKind::None => "none",
             BiasModelKind::RandomWalk => "random_walk",
+            BiasModelKind::PowerLaw => "power_law",
+            BiasModelKind::SimulatedBank => "simulated_bank",
         }
     }
 }
@@ -51,8 +59,10 @@ impl FromStr for BiasModelKind {
         match s {
             "none" => Ok(BiasModelKind::None),
             "random_walk" => Ok(BiasModelKind::RandomWalk),
+            "power_law" => Ok(BiasModelKind::PowerLaw),
+            "simulated_bank" => Ok(BiasModelKind::SimulatedBank),
             other => Err(format!(
-                "unknown bias model `{other}`: expected `none` or `random_walk`"
+                "unknown bias model `{other}`: expected `none`, `random_walk`, `power_law` or `simulated_bank`"
             )),
         }
     }
@@ -82,6 +92,10 @@ pub struct GyroBoxDescription {
     pub bias_model: Option<BiasModelKind>,
     /// Bias random-walk density, rad/s/√s.
     pub bias_random_walk_rad_s_per_sqrt_s: Option<f64>,
+    /// The power-law bias's knee, Hz (eq. 2's `f_knee`).
+    pub bias_f_knee_hz: Option<f64>,
+    /// The power-law bias's slope α, in (0, 2).
+    pub bias_alpha: Option<f64>,
 }
 
 impl GyroBoxDescription {
@@ -106,6 +120,8 @@ impl GyroBoxDescription {
             bias_random_walk_rad_s_per_sqrt_s: over
                 .bias_random_walk_rad_s_per_sqrt_s
                 .or(self.bias_random_walk_rad_s_per_sqrt_s),
+            bias_f_knee_hz: over.bias_f_knee_hz.or(self.bias_f_knee_hz),
+            bias_alpha: over.bias_alpha.or(self.bias_alpha),
         }
     }
 
@@ -152,6 +168,25 @@ impl GyroBoxDescription {
                     format!("must be finite and ≥ 0, got {}", Readable(x)),
                 ));
             }
+        }
+        if let Some(f) = self.bias_f_knee_hz
+            && !(f.is_finite() && f > 0.0)
+        {
+            return Err(bad(
+                "bias_f_knee_hz",
+                format!("must be finite and > 0, got {}", Readable(f)),
+            ));
+        }
+        if let Some(a) = self.bias_alpha
+            && !(a > 0.0 && a < 2.0)
+        {
+            return Err(bad(
+                "bias_alpha",
+                format!(
+                    "must be in (0, 2) (a sum of first-order processes cannot fall faster than f^-2), got {}",
+                    Readable(a)
+                ),
+            ));
         }
         self.white_noise_density(prefix)
             .map_err(|reason| bad("white_noise_rad_s_per_sqrt_hz", reason))?;
@@ -227,6 +262,8 @@ impl Instrument {
                 bias_model,
                 bias_random_walk_rad_s_per_sqrt_s: reader
                     .f64(&key("bias_random_walk_rad_s_per_sqrt_s"))?,
+                bias_f_knee_hz: reader.f64(&key("bias_f_knee_hz"))?,
+                bias_alpha: reader.f64(&key("bias_alpha"))?,
             };
             b.validate(&format!("gyro_box.{id}")).map_err(|e| match e {
                 Error::Config { field, reason } => reader.error(&field, reason),

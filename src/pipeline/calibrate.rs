@@ -12,11 +12,14 @@
 
 use std::time::Instant;
 
+use crate::calib::noise_fit::{BiasPrior, NoiseFit, NoisePrior};
+use crate::calib::white_level::WhiteLevelEstimator;
 use crate::calib::{self, BoxParams, Calibration, CalibrationReport, NoiseModel, Window};
-use crate::error::Result;
+use crate::error::{Error, Result};
+use crate::io::instrument::BiasModelKind;
 use crate::io::topics::GyroBoxId;
 use crate::model::time::Timestamp;
-use crate::pipeline::config::{CameraChoice, ReconstructConfig, resolve_box};
+use crate::pipeline::config::{CameraChoice, ReconstructConfig, resolve_box_in};
 use crate::pipeline::flight::Flight;
 
 /// What [`calibrate`] returns.
@@ -57,6 +60,76 @@ pub fn plan_windows(
         .collect()
 }
 
+/// The noise fit ([`calib::noise_fit`]) on the calibration's windows, with the box as
+/// `config` (the fitted angles) resolves it; the white level measured from the windows'
+/// gyros. Tells on stderr what it found and what it held.
+fn fit_noise_of(
+    flight: &Flight,
+    config: &ReconstructConfig,
+    gyro_box: GyroBoxId,
+    windows: &[Window],
+    resolved: &crate::pipeline::config::ResolvedBox,
+) -> Result<NoiseFit> {
+    let (_, model) = resolve_box_in(flight, config, gyro_box)?;
+    let mut white = WhiteLevelEstimator::new();
+    for window in windows {
+        white.add(&window.gyro);
+    }
+    let bias = match resolved.bias_kind {
+        BiasModelKind::None => BiasPrior::None,
+        BiasModelKind::RandomWalk => match model.bias_model {
+            crate::filter::BiasModel::RandomWalk {
+                sigma_rad_s_per_sqrt_s,
+            } => BiasPrior::RandomWalk {
+                sigma_rad_s_per_sqrt_s,
+            },
+            _ => BiasPrior::None,
+        },
+        BiasModelKind::PowerLaw => BiasPrior::PowerLaw {
+            f_knee_hz: resolved.bias_f_knee_hz.unwrap_or(5e-3),
+            alpha: resolved.bias_alpha.unwrap_or(1.25),
+        },
+        BiasModelKind::SimulatedBank => {
+            return Err(Error::Config {
+                field: format!("gyro_box.{gyro_box}.bias_model"),
+                reason: "--fit noise fits a random_walk or power_law bias, not the simulated_bank oracle".into(),
+            });
+        }
+    };
+    let prior = NoisePrior {
+        white_noise_rad_s_per_sqrt_hz: resolved.white_noise_rad_s_per_sqrt_hz,
+        bias,
+        measured_white: white.finish(),
+    };
+    let fit = calib::noise_fit::fit_noise(windows, &model, &prior, &config.filter)?;
+    for warning in &fit.report.warnings {
+        eprintln!("warning: {}: {warning}", flight.path().display());
+    }
+    Ok(fit)
+}
+
+/// The fitted noise as the config's overrides: the box's white density and bias
+/// parameters, the filter's solution σ scale.
+fn apply_noise(config: &mut ReconstructConfig, gyro_box: GyroBoxId, noise: &NoiseFit) {
+    let overrides = config
+        .gyro_box
+        .entry(gyro_box.letter().to_string())
+        .or_default();
+    overrides.white_noise_rad_s_per_sqrt_hz = Some(noise.white_noise_rad_s_per_sqrt_hz);
+    overrides.white_noise_rad_s = None;
+    match noise.bias {
+        BiasPrior::None => {}
+        BiasPrior::RandomWalk {
+            sigma_rad_s_per_sqrt_s,
+        } => overrides.bias_random_walk_rad_s_per_sqrt_s = Some(sigma_rad_s_per_sqrt_s),
+        BiasPrior::PowerLaw { f_knee_hz, alpha } => {
+            overrides.bias_f_knee_hz = Some(f_knee_hz);
+            overrides.bias_alpha = Some(alpha);
+        }
+    }
+    config.filter.solution_sigma_scale *= noise.solution_sigma_scale;
+}
+
 /// Reads the flight in the windows its `calibrate` settings ask for and fits the box's
 /// angles (and the gains and lag, if asked): what `calibrate` and `reconstruct
 /// --calibrate` do.
@@ -67,7 +140,7 @@ pub fn calibrate(
     camera: CameraChoice,
 ) -> Result<Fitted> {
     let started = Instant::now();
-    let (resolved, model) = resolve_box(flight.path(), flight.instrument(), config, gyro_box)?;
+    let (resolved, model) = resolve_box_in(flight, config, gyro_box)?;
     let gyro_topic = flight.gyro_topic(gyro_box)?;
     let sources = flight.camera_sources(config, camera)?;
     let settings = &config.calibrate;
@@ -129,6 +202,12 @@ pub fn calibrate(
     }
     if settings.fit_readout_lag {
         overrides.readout_lag_s = Some(calibration.fitted.readout_lag_s);
+    }
+    let mut report = report;
+    if settings.fit_noise {
+        let noise = fit_noise_of(flight, &out, gyro_box, &windows, &resolved)?;
+        apply_noise(&mut out, gyro_box, &noise);
+        report.noise = Some(noise.report);
     }
     out.calibration = Some(report.clone());
     Ok(Fitted {

@@ -13,13 +13,15 @@ use serde::{Deserialize, Serialize};
 
 use crate::calib::{CalibConfig, CalibrationReport};
 use crate::error::{Error, Result};
-use crate::filter::{BiasModel, FilterConfig, GyroModel};
+use crate::filter::{BiasBank, BiasModel, FilterConfig, GyroModel};
 use crate::io::config_file::ConfigText;
 use crate::io::instrument::{BiasModelKind, GyroBoxDescription, Instrument};
 use crate::io::metadata::{self, gyro_box_key};
 use crate::io::topics::GyroBoxId;
 use crate::model::gyro::{GyroBox, GyroGeometry, MisalignmentAngles, RotationAngles};
+use crate::model::power_law::{Lorentzian, lorentzian_bank};
 use crate::model::units::arcsec_to_rad;
+use crate::sim::noise::CORNERS_PER_DECADE as SIM_CORNERS_PER_DECADE;
 
 /// Which cameras' solutions to use: `0`, `1` or `both`.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
@@ -70,6 +72,8 @@ pub enum FitExtra {
     Gains,
     /// The readout lag.
     Lag,
+    /// The filter's noise model: white density, bias process, solutions' σ scale.
+    Noise,
 }
 
 impl FromStr for FitExtra {
@@ -79,7 +83,8 @@ impl FromStr for FitExtra {
         match s {
             "gains" => Ok(FitExtra::Gains),
             "lag" => Ok(FitExtra::Lag),
-            other => Err(format!("`{other}` cannot be fitted: gains or lag")),
+            "noise" => Ok(FitExtra::Noise),
+            other => Err(format!("`{other}` cannot be fitted: gains, lag or noise")),
         }
     }
 }
@@ -140,6 +145,7 @@ impl ReconstructConfig {
         let mut out = self.clone();
         out.calibrate.fit_gains |= fit.contains(&FitExtra::Gains);
         out.calibrate.fit_readout_lag |= fit.contains(&FitExtra::Lag);
+        out.calibrate.fit_noise |= fit.contains(&FitExtra::Noise);
         out
     }
 }
@@ -153,7 +159,94 @@ pub struct ResolvedBox {
     pub readout_lag_s: f64,
     /// The white-noise density `d`, rad/s/√Hz (`gyro_box.X.white_noise_rad_s_per_sqrt_hz`).
     pub white_noise_rad_s_per_sqrt_hz: f64,
+    /// The bias model by name, with the power law's parameters when it is one.
+    pub bias_kind: BiasModelKind,
+    pub bias_f_knee_hz: Option<f64>,
+    pub bias_alpha: Option<f64>,
     pub bias_model: BiasModel,
+}
+
+/// The simulator's own bias bank of box `gyro_box`, from a `truth` record's
+/// `gyro_box.X.noise_*` keys (an oracle for simulated flights: the filter given the
+/// process the gyros really had). Errors name the record's path and key.
+pub fn simulated_bank(
+    path: &Path,
+    truth: &metadata::Record,
+    gyro_box: GyroBoxId,
+) -> Result<BiasModel> {
+    let reader = metadata::RecordReader {
+        path,
+        name: metadata::TRUTH,
+        record: truth,
+    };
+    let key = |q: &str| gyro_box_key(gyro_box, q);
+    let need = |q: &str| -> Result<f64> {
+        reader.f64(&key(q))?.ok_or_else(|| Error::Metadata {
+            path: path.to_path_buf(),
+            record: metadata::TRUTH.into(),
+            key: key(q),
+            reason: "the simulated_bank bias model needs it (a flight simulated with the power-law bias)".into(),
+        })
+    };
+    let psd = need("noise_power_law_psd_rad2_s2_hz")?;
+    let f_knee_hz = need("noise_f_knee_hz")?;
+    let f_min_hz = need("noise_f_min_hz")?;
+    let f_top_hz = need("noise_f_top_hz")?;
+    let alpha: [f64; 3] = reader
+        .array(&key("noise_alpha"))?
+        .ok_or_else(|| Error::Metadata {
+            path: path.to_path_buf(),
+            record: metadata::TRUTH.into(),
+            key: key("noise_alpha"),
+            reason: "the simulated_bank bias model needs it".into(),
+        })?;
+    let per_gyro = alpha.map(|a| {
+        lorentzian_bank(
+            psd,
+            f_knee_hz,
+            a,
+            f_min_hz,
+            f_top_hz,
+            SIM_CORNERS_PER_DECADE,
+        )
+    });
+    let members: Vec<[Lorentzian; 3]> = (0..per_gyro[0].len())
+        .map(|k| [per_gyro[0][k], per_gyro[1][k], per_gyro[2][k]])
+        .collect();
+    BiasBank::new([0.0; 3], &members)
+        .map(BiasModel::Bank)
+        .map_err(|reason| Error::Metadata {
+            path: path.to_path_buf(),
+            record: metadata::TRUTH.into(),
+            key: key("noise_f_min_hz"),
+            reason,
+        })
+}
+
+/// [`resolve_box`] for a flight: the `simulated_bank` bias model is built from its
+/// `truth` record.
+pub fn resolve_box_in(
+    flight: &crate::pipeline::flight::Flight,
+    config: &ReconstructConfig,
+    gyro_box: GyroBoxId,
+) -> Result<(ResolvedBox, GyroModel)> {
+    let (mut resolved, mut model) =
+        resolve_box(flight.path(), flight.instrument(), config, gyro_box)?;
+    if resolved.bias_kind == BiasModelKind::SimulatedBank {
+        let truth = flight
+            .log()
+            .metadata(metadata::TRUTH)?
+            .ok_or_else(|| Error::Metadata {
+                path: flight.path().to_path_buf(),
+                record: metadata::TRUTH.into(),
+                key: gyro_box_key(gyro_box, "noise_alpha"),
+                reason: "the simulated_bank bias model needs the flight's truth record (a simulated flight)".into(),
+            })?;
+        let bank = simulated_bank(flight.path(), &truth, gyro_box)?;
+        resolved.bias_model = bank;
+        model.bias_model = bank;
+    }
+    Ok((resolved, model))
 }
 
 /// Combines `instrument` and the config into the filter's gyro model.
@@ -192,7 +285,8 @@ pub fn resolve_box(
             reason,
         })?
         .ok_or_else(|| missing("white_noise_rad_s_per_sqrt_hz"))?;
-    let bias_model = match both.bias_model.unwrap_or(BiasModelKind::RandomWalk) {
+    let bias_kind = both.bias_model.unwrap_or(BiasModelKind::RandomWalk);
+    let bias_model = match bias_kind {
         BiasModelKind::None => BiasModel::None,
         BiasModelKind::RandomWalk => BiasModel::RandomWalk {
             sigma_rad_s_per_sqrt_s: both
@@ -201,6 +295,20 @@ pub fn resolve_box(
                 // 0.13″/s/√s, the one that meets eq. 2 at f_knee for 40″/s.
                 .unwrap_or(arcsec_to_rad(0.1256)),
         },
+        BiasModelKind::PowerLaw => {
+            let f_knee_hz = both
+                .bias_f_knee_hz
+                .ok_or_else(|| missing("bias_f_knee_hz"))?;
+            let alpha = both.bias_alpha.ok_or_else(|| missing("bias_alpha"))?;
+            BiasModel::power_law(white_noise_rad_s_per_sqrt_hz, f_knee_hz, alpha).map_err(
+                |reason| Error::Config {
+                    field: format!("{prefix}.bias_model"),
+                    reason,
+                },
+            )?
+        }
+        // Built from the flight's `truth` by [`resolve_box_in`]; a stand-in until then.
+        BiasModelKind::SimulatedBank => BiasModel::None,
     };
     let geometry = GyroGeometry {
         misalignment: MisalignmentAngles::from_array(both.misalignment_rad.unwrap_or_default()),
@@ -224,6 +332,9 @@ pub fn resolve_box(
             gains,
             readout_lag_s,
             white_noise_rad_s_per_sqrt_hz,
+            bias_kind,
+            bias_f_knee_hz: both.bias_f_knee_hz,
+            bias_alpha: both.bias_alpha,
             bias_model,
         },
         model,

@@ -46,7 +46,9 @@ use crate::model::sensor::camera0_from_camera1;
 use crate::model::time::Timestamp;
 use crate::model::units::{arcsec_to_rad, rad_to_arcsec};
 use crate::pipeline::flight::time_notes;
-use crate::pipeline::reconstruction_log::{MEASURED_WHITE_KEY, RECONSTRUCTION_RECORD};
+use crate::pipeline::reconstruction_log::{
+    MEASURED_WHITE_KEY, RECONSTRUCTION_RECORD, SOLUTION_SIGMA_SCALE_KEY,
+};
 
 /// The metadata record `evaluate -o` writes the report into.
 pub const EVALUATION_RECORD: &str = "evaluation";
@@ -618,13 +620,13 @@ pub fn load(args: &EvaluateRequest) -> Result<Loaded> {
     } else {
         parts.join("; ")
     };
-    let measured_white = measured_white(&recon, args.gyro_box)?;
+    let filter = filter_record(&recon, args.gyro_box)?;
     let theory = theory_inputs(
         &instrument,
         args.gyro_box,
         &sample_times,
         &solutions,
-        measured_white,
+        filter,
         &mut context,
     )?;
     Ok(Loaded {
@@ -641,11 +643,19 @@ pub fn load(args: &EvaluateRequest) -> Result<Loaded> {
     })
 }
 
-/// The gyros' white densities `reconstruct` measured from their readings (its
-/// `reconstruction` record), if RECON.mcap has them.
-fn measured_white(recon: &LogFile, gyro_box: GyroBoxId) -> Result<Option<[f64; 3]>> {
+/// What RECON.mcap's `reconstruction` record says of the filter's noise: the gyros'
+/// white densities `reconstruct` measured from their readings, the white density the
+/// filter ran with, and the scale it put on the solutions' σ's.
+#[derive(Copy, Clone, Debug, Default)]
+struct FilterRecord {
+    measured_white: Option<[f64; 3]>,
+    white: Option<f64>,
+    solution_sigma_scale: Option<f64>,
+}
+
+fn filter_record(recon: &LogFile, gyro_box: GyroBoxId) -> Result<FilterRecord> {
     let Some(record) = recon.metadata(RECONSTRUCTION_RECORD)? else {
-        return Ok(None);
+        return Ok(FilterRecord::default());
     };
     let reader = RecordReader {
         path: recon.path(),
@@ -653,13 +663,25 @@ fn measured_white(recon: &LogFile, gyro_box: GyroBoxId) -> Result<Option<[f64; 3
         record: &record,
     };
     let key = gyro_box_key(gyro_box, MEASURED_WHITE_KEY);
-    let Some(d) = reader.array::<3>(&key)? else {
-        return Ok(None);
-    };
-    if !d.iter().all(|v| v.is_finite() && *v > 0.0) {
+    let measured_white = reader.array::<3>(&key)?;
+    if let Some(d) = measured_white
+        && !d.iter().all(|v| v.is_finite() && *v > 0.0)
+    {
         return Err(reader.error(&key, "each density must be a finite number > 0"));
     }
-    Ok(Some(d))
+    let positive = |key: String| -> Result<Option<f64>> {
+        match reader.f64(&key)? {
+            Some(v) if !(v.is_finite() && v > 0.0) => {
+                Err(reader.error(&key, "must be a finite number > 0"))
+            }
+            v => Ok(v),
+        }
+    };
+    Ok(FilterRecord {
+        measured_white,
+        white: positive(gyro_box_key(gyro_box, "white_noise_rad_s_per_sqrt_hz"))?,
+        solution_sigma_scale: positive(SOLUTION_SIGMA_SCALE_KEY.to_string())?,
+    })
 }
 
 /// The theory's inputs from the instrument record, or why there are none.
@@ -668,7 +690,7 @@ fn theory_inputs(
     gyro_box: GyroBoxId,
     sample_times: &[Timestamp],
     solutions: &[SolutionPoint],
-    measured_white: Option<[f64; 3]>,
+    filter: FilterRecord,
     context: &mut ReportContext,
 ) -> Result<Option<TheoryInputs>> {
     let Some((log, record)) = instrument else {
@@ -741,7 +763,9 @@ fn theory_inputs(
             .boxes
             .get(&gyro_box)
             .and_then(|b| b.bias_random_walk_rad_s_per_sqrt_s),
-        measured_gyro_white_rad_s_per_sqrt_hz: measured_white,
+        measured_gyro_white_rad_s_per_sqrt_hz: filter.measured_white,
+        filter_gyro_white_rad_s_per_sqrt_hz: filter.white,
+        filter_solution_sigma_scale: filter.solution_sigma_scale.unwrap_or(1.0),
     }))
 }
 

@@ -28,7 +28,7 @@ use crate::filter::{
 };
 use crate::io::topics::GyroBoxId;
 use crate::model::time::Timestamp;
-use crate::pipeline::config::{CameraChoice, ReconstructConfig, ResolvedBox, resolve_box};
+use crate::pipeline::config::{CameraChoice, ReconstructConfig, ResolvedBox, resolve_box_in};
 use crate::pipeline::flight::Flight;
 use crate::pipeline::progress::Progress;
 
@@ -185,8 +185,7 @@ pub fn reconstruct(
     consume: &mut dyn FnMut(Reconstruction) -> Result<()>,
 ) -> Result<Run> {
     let config = &options.config;
-    let (resolved, model) =
-        resolve_box(flight.path(), flight.instrument(), config, options.gyro_box)?;
+    let (resolved, model) = resolve_box_in(flight, config, options.gyro_box)?;
     let gyro_topic = flight.gyro_topic(options.gyro_box)?;
     let sources = flight.camera_sources(config, options.camera)?;
     let filter_config = options.filter_config();

@@ -15,6 +15,7 @@ use std::time::Instant;
 
 use crate::error::{Error, Result};
 use crate::filter::{BiasModel, Reconstruction};
+use crate::io::instrument::BiasModelKind;
 use crate::io::messages::{AttitudeEstimateMsg, FrameTransformMsg, GyroBiasMsg, ResidualMsg};
 use crate::io::metadata::{self, Record, format_array, format_f64, gyro_box_key};
 use crate::io::topics;
@@ -110,6 +111,10 @@ pub fn write_reconstruction(
         format_f64(run.filter_config.segment_length_s),
     );
     record.insert("overlap_s".into(), format_f64(run.filter_config.overlap_s));
+    record.insert(
+        SOLUTION_SIGMA_SCALE_KEY.into(),
+        format_f64(run.filter_config.solution_sigma_scale),
+    );
     if let Some(white) = &run.white_level {
         let id = run.resolved.gyro_box;
         record.insert(
@@ -140,6 +145,10 @@ pub fn write_reconstruction(
 
 /// The record `reconstruct` writes its settings and measurements into.
 pub const RECONSTRUCTION_RECORD: &str = "reconstruction";
+
+/// The `reconstruction` record's key of the scale the filter put on every solution's σ's
+/// (1 unless `--fit noise` fitted one).
+pub const SOLUTION_SIGMA_SCALE_KEY: &str = "solution_sigma_scale";
 
 /// The `reconstruction` record's key (under `gyro_box.X.`) of the white densities measured
 /// from the box's own readings ([`crate::calib::white_level`]), rad/s/√Hz per gyro.
@@ -182,18 +191,28 @@ fn reconstruction_record(
         gyro_box_key(id, "white_noise_rad_s_per_sqrt_hz"),
         format_f64(resolved.white_noise_rad_s_per_sqrt_hz),
     );
-    let (name, q) = match resolved.bias_model {
-        BiasModel::None => ("none", None),
-        BiasModel::RandomWalk {
-            sigma_rad_s_per_sqrt_s,
-        } => ("random_walk", Some(sigma_rad_s_per_sqrt_s)),
-    };
-    r.insert(gyro_box_key(id, "bias_model"), name.into());
-    if let Some(q) = q {
+    r.insert(
+        gyro_box_key(id, "bias_model"),
+        resolved.bias_kind.name().into(),
+    );
+    if let BiasModel::RandomWalk {
+        sigma_rad_s_per_sqrt_s,
+    } = resolved.bias_model
+    {
         r.insert(
             gyro_box_key(id, "bias_random_walk_rad_s_per_sqrt_s"),
-            format_f64(q),
+            format_f64(sigma_rad_s_per_sqrt_s),
         );
+    }
+    if resolved.bias_kind == BiasModelKind::PowerLaw {
+        for (key, value) in [
+            ("bias_f_knee_hz", resolved.bias_f_knee_hz),
+            ("bias_alpha", resolved.bias_alpha),
+        ] {
+            if let Some(value) = value {
+                r.insert(gyro_box_key(id, key), format_f64(value));
+            }
+        }
     }
     r
 }

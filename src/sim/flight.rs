@@ -30,7 +30,7 @@ use crate::sim::coarse::{CoarseSensor, HorizontalTruth};
 use crate::sim::config::{GyroBoxConfig, SimConfig, WhiteNoiseLevel};
 use crate::sim::gps::GpsTrack;
 use crate::sim::motion::ParentMotion;
-use crate::sim::noise::GyroNoise;
+use crate::sim::noise::{GyroNoise, top_corner_hz};
 use crate::sim::readout::{BoxcarReadout, ReadoutClock, mean_lag_s};
 use crate::sim::recorded::{RecordedAttitude, ReplayedTriggers};
 use crate::sim::rng::{SimRng, Stream, stream_rng};
@@ -290,6 +290,28 @@ pub fn draw_records(config: &SimConfig) -> Result<(Vec<DrawnBox>, FlightRecords)
             format_array(&drawn.constant_bias_rad_s),
         );
         t.insert(gyro_box_key(id, "noise_alpha"), format_array(&drawn.alpha));
+        let noise = &box_config.noise;
+        if noise.power_law_enabled {
+            // What the bank of `sim::noise` is built from (the filter's `simulated_bank`
+            // oracle rebuilds it): its PSD exactly as `GyroNoise` computes it.
+            let sigma = noise.white_sigma_rad_s_at(SENSOR_RATE_HZ);
+            t.insert(
+                gyro_box_key(id, "noise_power_law_psd_rad2_s2_hz"),
+                format_f64(2.0 * sigma.powi(2) / SENSOR_RATE_HZ),
+            );
+            t.insert(
+                gyro_box_key(id, "noise_f_knee_hz"),
+                format_f64(noise.f_knee_hz),
+            );
+            t.insert(
+                gyro_box_key(id, "noise_f_min_hz"),
+                format_f64(noise.f_min_hz),
+            );
+            t.insert(
+                gyro_box_key(id, "noise_f_top_hz"),
+                format_f64(top_corner_hz(noise.f_knee_hz, SENSOR_RATE_HZ)),
+            );
+        }
         let i = &mut records.instrument;
         i.insert(gyro_box_key(id, "gains"), format_array(&[1.0, 1.0, 1.0]));
         let step_s = box_config.lag_known_to_ms * 1e-3;
@@ -334,6 +356,16 @@ pub fn draw_records(config: &SimConfig) -> Result<(Vec<DrawnBox>, FlightRecords)
                 gyro_box_key(id, "bias_random_walk_rad_s_per_sqrt_s"),
                 format_f64(box_config.stated_noise_factor * matched_bias_random_walk(box_config)),
             );
+        }
+        if box_config.noise.power_law_enabled {
+            // For `bias_model: power_law` (the record's model stays the random walk): the
+            // knee, and the middle of the α range the gyros are drawn from.
+            let [lo, hi] = box_config.noise.alpha_range;
+            i.insert(
+                gyro_box_key(id, "bias_f_knee_hz"),
+                format_f64(box_config.noise.f_knee_hz),
+            );
+            i.insert(gyro_box_key(id, "bias_alpha"), format_f64(0.5 * (lo + hi)));
         }
         boxes.push(drawn);
     }

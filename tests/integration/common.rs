@@ -224,3 +224,70 @@ pub fn throw_stats(recon: &Path, flight: &Path, lo_s: f64, hi_s: f64, skip_s: f6
         theory_arcsec: (theory2 / samples as f64).sqrt(),
     }
 }
+
+/// A 6 h acceptance flight, simulated once per build of the binary and shared by the
+/// tests that ask for it (issue #16's headline and #17's noise fit run on the same
+/// flights): `simulate --preset PRESET --duration 6h --seed SEED [--config CONFIG]` into
+/// `$CARGO_TARGET_TMPDIR/acceptance-flights/<binary's mtime>/<key>.mcap`. The first test
+/// to ask simulates it (the others wait on its lock); a rebuilt binary starts a new
+/// directory and removes the old ones. ≈ 30 s (white noise) to 90 s (full noise) each.
+pub fn six_hour_flight(key: &str, preset: &str, seed: &str, config: Option<&str>) -> PathBuf {
+    use std::collections::HashMap;
+    use std::sync::{Arc, Mutex, OnceLock};
+    static LOCKS: OnceLock<Mutex<HashMap<String, Arc<Mutex<()>>>>> = OnceLock::new();
+    let binary = Path::new(env!("CARGO_BIN_EXE_gyrostar"));
+    let stamp = std::fs::metadata(binary)
+        .and_then(|m| m.modified())
+        .ok()
+        .and_then(|t| t.duration_since(std::time::UNIX_EPOCH).ok())
+        .map_or(0, |d| d.as_nanos());
+    let root = Path::new(env!("CARGO_TARGET_TMPDIR")).join("acceptance-flights");
+    let dir = root.join(stamp.to_string());
+    let lock = {
+        let mut locks = LOCKS
+            .get_or_init(|| Mutex::new(HashMap::new()))
+            .lock()
+            .unwrap_or_else(|e| e.into_inner());
+        if locks.is_empty() {
+            // The first flight of this run: flights of older binaries go.
+            if let Ok(entries) = std::fs::read_dir(&root) {
+                for entry in entries.flatten() {
+                    if entry.path() != dir {
+                        let _ = std::fs::remove_dir_all(entry.path());
+                    }
+                }
+            }
+        }
+        locks.entry(key.to_string()).or_default().clone()
+    };
+    let _guard = lock.lock().unwrap_or_else(|e| e.into_inner());
+    std::fs::create_dir_all(&dir).expect("flight cache");
+    let flight = dir.join(format!("{key}.mcap"));
+    let config_path = dir.join(format!("{key}.sim.json"));
+    let description = format!("{preset} {seed} {config:?}");
+    let said = dir.join(format!("{key}.args"));
+    if flight.exists() && std::fs::read_to_string(&said).ok().as_deref() == Some(&description) {
+        return flight;
+    }
+    let flight_arg = flight.to_str().expect("utf-8").to_string();
+    let mut args = vec![
+        "simulate",
+        "--preset",
+        preset,
+        "--duration",
+        "6h",
+        "--seed",
+        seed,
+        "-o",
+    ];
+    args.push(&flight_arg);
+    let config_arg = config_path.to_str().expect("utf-8").to_string();
+    if let Some(json) = config {
+        std::fs::write(&config_path, json).expect("config");
+        args.extend(["--config", config_arg.as_str()]);
+    }
+    let _ = std::fs::remove_file(&flight);
+    run_ok(&args);
+    std::fs::write(&said, &description).expect("args");
+    flight
+}

@@ -27,7 +27,7 @@ use gyrostar::sim::config::SimConfig;
 use rand::SeedableRng;
 use rand_distr::{Distribution, Normal};
 
-use crate::common::{gyrostar, temp_dir};
+use crate::common::{gyrostar, six_hour_flight, temp_dir};
 
 const SIGMA_SC_ARCSEC: f64 = 1.5;
 /// σθ0² per second for 40″/s at 100.16 Hz: (40/100.16)²·100.16 ″²/s.
@@ -929,8 +929,10 @@ fn every_figure_of_a_full_noise_hour_is_written_whole() {
 
 /// One 6 h LD flight of issue #16's acceptance: how it is simulated and reconstructed,
 /// and whether its records are wrong.
-struct SixHourFlight {
-    name: &'static str,
+pub struct SixHourFlight {
+    pub name: &'static str,
+    /// The flight's key in the cache of 6 h flights ([`six_hour_flight`]).
+    pub key: &'static str,
     preset: &'static str,
     seed: &'static str,
     /// `simulate --config` (JSON merged over the preset), for a mis-recorded flight.
@@ -943,9 +945,9 @@ struct SixHourFlight {
 
 /// Gyros 1.5× noisier than the preset (white 60″/s per sample, the 1/f part with it),
 /// and an `instrument` record that states the preset's levels (`stated_noise_factor`).
-const GYROS_1_5X: &str = r#"{"gyro_box_a": {"noise": {"white_noise_arcsec_s": 60}, "stated_noise_factor": 0.6666666666666666}, "gyro_box_b": {"noise": {"white_noise_arcsec_s": 60}, "stated_noise_factor": 0.6666666666666666}}"#;
+pub const GYROS_1_5X: &str = r#"{"gyro_box_a": {"noise": {"white_noise_arcsec_s": 60}, "stated_noise_factor": 0.6666666666666666}, "gyro_box_b": {"noise": {"white_noise_arcsec_s": 60}, "stated_noise_factor": 0.6666666666666666}}"#;
 /// The same at 2×.
-const GYROS_2X: &str = r#"{"gyro_box_a": {"noise": {"white_noise_arcsec_s": 80}, "stated_noise_factor": 0.5}, "gyro_box_b": {"noise": {"white_noise_arcsec_s": 80}, "stated_noise_factor": 0.5}}"#;
+pub const GYROS_2X: &str = r#"{"gyro_box_a": {"noise": {"white_noise_arcsec_s": 80}, "stated_noise_factor": 0.5}, "gyro_box_b": {"noise": {"white_noise_arcsec_s": 80}, "stated_noise_factor": 0.5}}"#;
 /// Solutions (and the record's star-camera σ's) that claim half their real σ's.
 const HALF_SIGMAS: &str = r#"{"star_camera": {"stated_sigma_factor": 0.5}}"#;
 
@@ -966,7 +968,7 @@ const HALF_SIGMAS: &str = r#"{"star_camera": {"stated_sigma_factor": 0.5}}"#;
 fn headline_acceptance(f: &SixHourFlight) {
     let dir = temp_dir();
     let path = |name: &str| dir.path().join(name).to_str().expect("utf-8").to_string();
-    let (flight, recon) = (path("flight.mcap"), path("recon.mcap"));
+    let recon = path("recon.mcap");
     let run = |args: &[&str]| {
         let out = gyrostar(args);
         assert!(
@@ -977,23 +979,8 @@ fn headline_acceptance(f: &SixHourFlight) {
         );
         out
     };
-    let mut simulate = vec![
-        "simulate",
-        "--preset",
-        f.preset,
-        "--duration",
-        "6h",
-        "--seed",
-        f.seed,
-        "-o",
-        &flight,
-    ];
-    let config = path("config.json");
-    if let Some(json) = f.config {
-        std::fs::write(&config, json).expect("config");
-        simulate.extend(["--config", config.as_str()]);
-    }
-    run(&simulate);
+    let flight_path = six_hour_flight(f.key, f.preset, f.seed, f.config);
+    let flight = flight_path.to_str().expect("utf-8").to_string();
     let mut reconstruct = vec!["reconstruct", flight.as_str(), "-o", recon.as_str()];
     if f.calibrate {
         reconstruct.push("--calibrate");
@@ -1077,6 +1064,7 @@ fn headline_acceptance(f: &SixHourFlight) {
 fn six_hours_white_noise_seed_4_headline_within_10_percent() {
     headline_acceptance(&SixHourFlight {
         name: "white noise, seed 4",
+        key: "white-4",
         preset: "white-noise",
         seed: "4",
         config: None,
@@ -1090,6 +1078,7 @@ fn six_hours_white_noise_seed_4_headline_within_10_percent() {
 fn six_hours_white_noise_seed_5_headline_within_10_percent() {
     headline_acceptance(&SixHourFlight {
         name: "white noise, seed 5",
+        key: "white-5",
         preset: "white-noise",
         seed: "5",
         config: None,
@@ -1103,6 +1092,7 @@ fn six_hours_white_noise_seed_5_headline_within_10_percent() {
 fn six_hours_full_noise_seed_4_headline_within_10_percent() {
     headline_acceptance(&SixHourFlight {
         name: "full noise, seed 4",
+        key: "full-4",
         preset: "full-noise",
         seed: "4",
         config: None,
@@ -1116,6 +1106,7 @@ fn six_hours_full_noise_seed_4_headline_within_10_percent() {
 fn six_hours_full_noise_seed_5_headline_within_10_percent() {
     headline_acceptance(&SixHourFlight {
         name: "full noise, seed 5",
+        key: "full-5",
         preset: "full-noise",
         seed: "5",
         config: None,
@@ -1129,6 +1120,7 @@ fn six_hours_full_noise_seed_5_headline_within_10_percent() {
 fn six_hours_record_understating_the_gyros_1_5x_headline_and_flag() {
     headline_acceptance(&SixHourFlight {
         name: "gyros 1.5× the record, seed 4",
+        key: "gyros-1.5x",
         preset: "full-noise",
         seed: "4",
         config: Some(GYROS_1_5X),
@@ -1142,6 +1134,7 @@ fn six_hours_record_understating_the_gyros_1_5x_headline_and_flag() {
 fn six_hours_record_understating_the_gyros_2x_headline_and_flag() {
     headline_acceptance(&SixHourFlight {
         name: "gyros 2× the record, seed 4",
+        key: "gyros-2x",
         preset: "full-noise",
         seed: "4",
         config: Some(GYROS_2X),
@@ -1155,6 +1148,7 @@ fn six_hours_record_understating_the_gyros_2x_headline_and_flag() {
 fn six_hours_solutions_claiming_half_their_sigmas_headline_and_flag() {
     headline_acceptance(&SixHourFlight {
         name: "solutions claim half σ, seed 4",
+        key: "half-sigmas",
         preset: "full-noise",
         seed: "4",
         config: Some(HALF_SIGMAS),

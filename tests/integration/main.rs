@@ -18,6 +18,7 @@ mod import_foreign;
 mod import_real;
 mod import_ros2;
 mod io_logs;
+mod noise;
 mod rates;
 mod realtime;
 mod reconstruct;
