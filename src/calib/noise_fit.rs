@@ -396,7 +396,7 @@ pub fn fit_noise(
         let undetermined: Vec<usize> = (0..free.len())
             .filter(|&i| sigmas[i].is_none_or(|s| s > DETERMINED_SIGMA))
             .collect();
-        if undetermined.is_empty() || free.len() == 1 {
+        if undetermined.is_empty() {
             break (theta, value, sigmas);
         }
         for &i in undetermined.iter().rev() {
@@ -411,7 +411,9 @@ pub fn fit_noise(
             free.remove(i);
         }
         if free.is_empty() {
-            break (Vec::new(), value, Vec::new());
+            // Nothing the flight determines: the record's model, and its NLL.
+            let at_prior = nll(&[], &[], &base);
+            break (Vec::new(), at_prior, Vec::new());
         }
     };
     if !value.is_finite() {
@@ -559,5 +561,73 @@ fn curvature_sigmas(f: &mut dyn FnMut(&[f64]) -> f64, x: &[f64], fx: f64) -> Vec
                 .collect()
         }
         None => vec![None; n],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::filter::scan_flight::{Scenario, simulate};
+    use crate::model::units::arcsec_to_rad;
+
+    /// Gyros twice as noisy as the model says, no spectrum to lean on: the innovations
+    /// alone find the white density within 10 % or 2σ (2.22× at σ 6 % on this 40 min
+    /// flight); every parameter reported as determined
+    /// has a σ of at most [`DETERMINED_SIGMA`], and one that is not keeps its prior.
+    #[test]
+    fn the_innovations_find_a_white_level_twice_the_records() {
+        let walk = 1e-9;
+        let sim = simulate(&Scenario {
+            duration_s: 2400.0,
+            gyro_noise_rad_s: arcsec_to_rad(80.0),
+            bias_model: BiasModel::RandomWalk {
+                sigma_rad_s_per_sqrt_s: walk,
+            },
+            seed: 17,
+            ..Scenario::default()
+        });
+        // The record: half the real level.
+        let mut model = sim.model;
+        model.white_noise_rad_s_per_sqrt_hz *= 0.5;
+        let record = model.white_noise_rad_s_per_sqrt_hz[0];
+        let prior = NoisePrior {
+            white_noise_rad_s_per_sqrt_hz: record,
+            bias: BiasPrior::RandomWalk {
+                sigma_rad_s_per_sqrt_s: walk,
+            },
+            measured_white: None,
+        };
+        let windows = [Window {
+            gyro: sim.gyro.clone(),
+            fixes: sim.fixes.clone(),
+        }];
+        let fit = fit_noise(&windows, &model, &prior, &FilterConfig::default()).expect("fit");
+        let report = &fit.report;
+        // Issue #17's criterion: within 10 % or 2σ (59 innovations give σ ≈ 6 %).
+        let ratio = fit.white_noise_rad_s_per_sqrt_hz / record;
+        let white = &report.parameters[0];
+        assert_eq!(white.name, "white_noise_rad_s_per_sqrt_hz");
+        assert!(white.determined, "{white:?}");
+        let sigma = white.sigma.expect("σ");
+        assert!(sigma < 0.1, "{white:?}");
+        let off = (ratio / 2.0 - 1.0).abs();
+        assert!(
+            off < 0.1 || off < 2.0 * sigma,
+            "white {ratio:.3}× the record (σ {sigma:.3}): {report:?}"
+        );
+        assert!(report.nll < report.nll_prior, "{report:?}");
+        assert_eq!(report.chunks, 1);
+        for p in &report.parameters {
+            if p.determined {
+                let sigma = p.sigma.expect("a determined parameter has a σ");
+                assert!(sigma <= DETERMINED_SIGMA, "{p:?}");
+            } else {
+                assert_eq!(p.value, p.prior, "{p:?}");
+                assert!(
+                    report.warnings.iter().any(|w| w.contains(&p.name)),
+                    "{report:?}"
+                );
+            }
+        }
     }
 }

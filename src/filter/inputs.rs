@@ -9,6 +9,9 @@ use crate::model::power_law::{Lorentzian, lorentzian_bank};
 pub use crate::model::sensor::{GyroSample, StarCameraSolution};
 
 /// How the gyro biases behave, from the instrument record.
+// The bank's variant is large (~800 B), but the model is copied once per pass and
+// never held in bulk, and `Copy` keeps the filter's step model plain.
+#[allow(clippy::large_enum_variant)]
 #[derive(Copy, Clone, Debug, PartialEq)]
 pub enum BiasModel {
     /// The gyros carry no bias (the paper's white-noise reference case): a 3-state filter.

@@ -2,6 +2,18 @@
 //! bias, 3-state) unscented Kalman filter, forward and backward passes and their
 //! combination by inverse covariance. Pure: plain values in, plain values out.
 //!
+//! **The power-law bias** ([`BiasBank`]): eq. 2's bias is a 1/f^α process, not the
+//! paper's random walk, so the state can carry per gyro a bank of Gauss–Markov members
+//! whose sum follows the power law ([`crate::model::power_law`]) — 24 states for the
+//! power law, up to 75 for the simulator's own bank (the oracle). The rates see only the
+//! summed bias, so the prediction takes the unscented transform of the 6 numbers that
+//! matter (angles and summed bias: Morelande and Ristic's reduced sigma-point filter, the
+//! same 13 points as the paper's filter), carries the members by their regression on
+//! those 6, and steps each member's own Ornstein–Uhlenbeck law exactly. The members with
+//! τ below `bank_split_tau_s` are white-like on the solutions' time scale; the average
+//! keeps only their sum, and removes one of the two copies of their stationary prior that
+//! the two passes carry ([`combine`]).
+//!
 //! - [`inputs`]: gyro samples, star-camera solutions, the gyro model, and their checks;
 //! - [`config`]: the settings (the one serde type);
 //! - [`step`]: the exact step `A·exp(skew(ω·dt))` in Euler-angle increments;
@@ -28,7 +40,8 @@
 //! run as vector lanes ([`step::PointBatch`]); the prediction is compiled for the
 //! baseline (SSE2), AVX2 and AVX-512F and the build is picked at run time — the same IEEE
 //! operations in the same order (Rust never fuses a multiply and an add), so the same
-//! bits on every build (tested). The forward and backward passes of a run go in parallel
+//! bits on every build (tested). The bias bank costs about 4× the 6-state time per
+//! sample (its covariance is 24×24; BENCHMARKS.md). The forward and backward passes of a run go in parallel
 //! ([`pass`]), segments too. `tools/bench-filter` and
 //! `cargo bench --bench filter -- parts` (`benches/filter.rs`) measure it.
 

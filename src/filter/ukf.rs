@@ -93,9 +93,14 @@ impl StepModel {
         let mut fast_members = [false; MAX_BANK_MEMBERS];
         let mut fast_prior_var = [0.0; 3];
         if let Some(bank) = &bank {
-            for k in 1..bank.members {
+            for (k, fast) in fast_members
+                .iter_mut()
+                .enumerate()
+                .take(bank.members)
+                .skip(1)
+            {
                 if 1.0 / bank.rate_per_s[k] < config.bank_split_tau_s {
-                    fast_members[k] = true;
+                    *fast = true;
                     for (g, v) in fast_prior_var.iter_mut().enumerate() {
                         *v += bank.variance[k][g];
                     }
@@ -322,8 +327,8 @@ impl<const N: usize> UkfState<N> {
             p: SMatrix::zeros(),
         };
         for (j, column) in pt.iter().enumerate() {
-            for i in 0..3 {
-                z.p[(i, j)] = column[i];
+            for (i, value) in column.iter().enumerate().take(3) {
+                z.p[(i, j)] = *value;
             }
             for k in 0..members {
                 for g in 0..3 {
@@ -339,10 +344,10 @@ impl<const N: usize> UkfState<N> {
         for i in 0..3 {
             z.x[i] = self.x[i];
         }
-        for k in 0..members {
+        for (k, &is_fast) in fast.iter().enumerate().take(members) {
             for g in 0..3 {
                 z.x[3 + g] += self.x[3 + 3 * k + g];
-                if fast[k] {
+                if is_fast {
                     z.x[6 + g] += self.x[3 + 3 * k + g];
                 }
             }
@@ -370,8 +375,8 @@ impl<const N: usize> UkfState<N> {
             p: SMatrix::zeros(),
         };
         for (j, column) in c.iter().enumerate() {
-            for i in 0..3 {
-                z.p[(i, j)] = column[i];
+            for (i, value) in column.iter().enumerate().take(3) {
+                z.p[(i, j)] = *value;
             }
             for k in 0..members {
                 for g in 0..3 {
