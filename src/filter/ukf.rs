@@ -306,23 +306,42 @@ impl<const N: usize> UkfState<N> {
     /// The angles, each gyro's summed bias and the sum of its members marked `fast`
     /// (member `k` of gyro `g` is state `3 + 3k + g`): `z = T·x`, `P_z = T·P·Tᵀ`.
     pub fn grouped(&self, fast: &[bool; MAX_BANK_MEMBERS]) -> UkfState<9> {
-        let members = (N - 3) / 3;
+        self.sums::<9>(N, fast).0
+    }
+
+    /// The angles and each gyro's summed bias of a bank's state over its first `rows`
+    /// states (the rest are empty), with `C = P·Sᵀ` (`S` the summing map) by columns.
+    fn projection(&self, rows: usize) -> (UkfState<6>, [[f64; N]; 6]) {
+        self.sums::<6>(rows, &[false; MAX_BANK_MEMBERS])
+    }
+
+    /// The summing map `T` of the first `rows` states into `K` numbers — the angles, each
+    /// gyro's summed bias and, for `K = 9`, the sum of its members marked `fast` — applied:
+    /// `T·x`, `T·P·Tᵀ` (symmetrised), and `P·Tᵀ` by columns.
+    fn sums<const K: usize>(
+        &self,
+        rows: usize,
+        fast: &[bool; MAX_BANK_MEMBERS],
+    ) -> (UkfState<K>, [[f64; N]; K]) {
+        let with_fast = K > 6;
+        let members = (rows - 3) / 3;
         let p = self.p.as_slice();
         // P·Tᵀ by columns (P is column-major): the angles' columns, then the sums.
-        let mut pt = [[0.0f64; N]; 9];
+        let mut pt = [[0.0f64; N]; K];
         for (j, column) in pt.iter_mut().enumerate().take(3) {
-            column.copy_from_slice(&p[j * N..(j + 1) * N]);
+            column[..rows].copy_from_slice(&p[j * N..j * N + rows]);
         }
-        for k in 0..members {
+        for (k, &is_fast) in fast.iter().enumerate().take(members) {
             for g in 0..3 {
-                let from = &p[(3 + 3 * k + g) * N..(4 + 3 * k + g) * N];
-                add_into(&mut pt[3 + g], from);
-                if fast[k] {
-                    add_into(&mut pt[6 + g], from);
+                let col = 3 + 3 * k + g;
+                let from = &p[col * N..col * N + rows];
+                add_into(&mut pt[3 + g][..rows], from);
+                if with_fast && is_fast {
+                    add_into(&mut pt[6 + g][..rows], from);
                 }
             }
         }
-        let mut z = UkfState::<9> {
+        let mut z = UkfState::<K> {
             x: SVector::zeros(),
             p: SMatrix::zeros(),
         };
@@ -330,11 +349,11 @@ impl<const N: usize> UkfState<N> {
             for (i, value) in column.iter().enumerate().take(3) {
                 z.p[(i, j)] = *value;
             }
-            for k in 0..members {
+            for (k, &is_fast) in fast.iter().enumerate().take(members) {
                 for g in 0..3 {
                     let value = column[3 + 3 * k + g];
                     z.p[(3 + g, j)] += value;
-                    if fast[k] {
+                    if with_fast && is_fast {
                         z.p[(6 + g, j)] += value;
                     }
                 }
@@ -347,53 +366,12 @@ impl<const N: usize> UkfState<N> {
         for (k, &is_fast) in fast.iter().enumerate().take(members) {
             for g in 0..3 {
                 z.x[3 + g] += self.x[3 + 3 * k + g];
-                if is_fast {
+                if with_fast && is_fast {
                     z.x[6 + g] += self.x[3 + 3 * k + g];
                 }
             }
         }
-        z
-    }
-
-    /// The angles and each gyro's summed bias of a bank's state over its first `rows`
-    /// states (the rest are empty), with `C = P·Sᵀ` (`S` the summing map) by columns.
-    fn projection(&self, rows: usize) -> (UkfState<6>, [[f64; N]; 6]) {
-        let members = (rows - 3) / 3;
-        let p = self.p.as_slice();
-        let mut c = [[0.0f64; N]; 6];
-        for (j, column) in c.iter_mut().enumerate().take(3) {
-            column[..rows].copy_from_slice(&p[j * N..j * N + rows]);
-        }
-        for k in 0..members {
-            for g in 0..3 {
-                let col = 3 + 3 * k + g;
-                add_into(&mut c[3 + g][..rows], &p[col * N..col * N + rows]);
-            }
-        }
-        let mut z = UkfState::<6> {
-            x: SVector::zeros(),
-            p: SMatrix::zeros(),
-        };
-        for (j, column) in c.iter().enumerate() {
-            for (i, value) in column.iter().enumerate().take(3) {
-                z.p[(i, j)] = *value;
-            }
-            for k in 0..members {
-                for g in 0..3 {
-                    z.p[(3 + g, j)] += column[3 + 3 * k + g];
-                }
-            }
-        }
-        z.p = (z.p + z.p.transpose()) * 0.5;
-        for i in 0..3 {
-            z.x[i] = self.x[i];
-        }
-        for k in 0..members {
-            for g in 0..3 {
-                z.x[3 + g] += self.x[3 + 3 * k + g];
-            }
-        }
-        (z, c)
+        (z, pt)
     }
 
     /// The prediction of a bank's state (Morelande and Ristic's reduced sigma-point
