@@ -7,7 +7,7 @@
 //!   gains under a fitted error model, combined as `reconstruct` averages;
 //! - [`star_camera`]: the paper's star-camera difference, binned, fitted and combined
 //!   (eqs. 4–6), and [`smoother`] the two-state model (a diagnostic);
-//! - [`search`]: the derivative-free searches the fits use;
+//! - the derivative-free searches the fits use are in [`crate::model::search`];
 //! - [`theory`]: appendix A (eqs. 16–17), eq. 18, appendix B (eq. 26);
 //! - [`allan`]: the overlapping Allan deviation (fig. 3), gap-tolerant;
 //! - [`evaluation`]: all of the above on one reconstruction;

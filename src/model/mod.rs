@@ -1,5 +1,8 @@
 //! The numeric core: time, units, frames and attitude, kinematics (paper eq. 1), the
 //! gyro geometry, astronomy (horizontal ↔ equatorial, the Sun) and the sensors' readings. Plain values in, plain values out: nothing here touches files or serde.
+//! Also the numerics the layers above share: [`power_law`] (a power-law spectrum as a
+//! bank of Gauss–Markov processes, for the simulator and the filter) and [`search`] (the
+//! derivative-free searches of the evaluation's and the noise fit's likelihoods).
 
 pub mod astro;
 pub mod attitude;
