@@ -104,42 +104,10 @@ pub fn combine_removing_prior(
 ) -> Option<(Vector3<f64>, Vector3<f64>)> {
     const M: usize = 9;
     let p_f_at = |r: usize, c: usize| p_f[lower_index(r.max(c), r.min(c))];
-    let mut s = SMatrix::<f64, M, M>::zeros();
-    for r in 0..M {
-        for c in 0..=r {
-            s[(r, c)] = p_f[lower_index(r, c)] + p_b[lower_index(r, c)];
-        }
-    }
-    let mut l = SMatrix::<f64, M, M>::zeros();
-    if !cholesky_lower_into(&s, &mut l) {
-        return None;
-    }
-    let solve = |b: &mut [f64; M]| {
-        for i in 0..M {
-            let mut sum = b[i];
-            for k in 0..i {
-                sum -= l[(i, k)] * b[k];
-            }
-            b[i] = sum / l[(i, i)];
-        }
-    };
-    // W = L⁻¹·P_F for the columns wanted (the angles, the fast sums): the combined
-    // P[c][c'] = P_F[c][c'] − W_c·W_c', x[c] = x_F[c] + W_c·L⁻¹·(x_B − x_F).
+    // The combined P[c][c'] = P_F[c][c'] − W_c·W_c', x[c] = x_F[c] + W_c·L⁻¹·(x_B − x_F)
+    // for the columns wanted: the angles and the fast sums.
     const WANTED: [usize; 6] = [0, 1, 2, 6, 7, 8];
-    let mut w = [[0.0; M]; 6];
-    for (column, &c) in w.iter_mut().zip(&WANTED) {
-        for (r, entry) in column.iter_mut().enumerate() {
-            *entry = p_f_at(r, c);
-        }
-        solve(column);
-    }
-    let mut d = [0.0; M];
-    for r in 0..M {
-        d[r] = x_b[r] - x_f[r];
-    }
-    d[ROLL] = wrap_pi(d[ROLL]);
-    d[RA] = wrap_pi(d[RA]);
-    solve(&mut d);
+    let (w, d) = whitened::<M, 6>(x_f, p_f, x_b, p_b, WANTED)?;
     let dot = |a: &[f64; M], b: &[f64; M]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
     let mut x = [0.0; 6];
     let mut p = Matrix6::<f64>::zeros();
@@ -247,23 +215,19 @@ pub unsafe fn combine_avx2<const M: usize>(
     combine_body::<M>(x_f, p_f, x_b, p_b)
 }
 
+/// The two-filter combination's shared half, on packed states ([`pack_into`]): `S =
+/// P_F + P_B` factored as `L·Lᵀ`, `W = L⁻¹·P_F` for the `columns` asked, and
+/// `L⁻¹·(x_B − x_F)` with roll and ra wrapped. `None` when `S` is not positive definite.
 #[inline(always)]
-fn combine_body<const M: usize>(
+fn whitened<const M: usize, const K: usize>(
     x_f: &[f64],
     p_f: &[f64],
     x_b: &[f64],
     p_b: &[f64],
-) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    columns: [usize; K],
+) -> Option<([[f64; M]; K], [f64; M])> {
     let triangle = M * (M + 1) / 2;
     let (x_f, p_f, x_b, p_b) = (&x_f[..M], &p_f[..triangle], &x_b[..M], &p_b[..triangle]);
-    // P_F[r][c] of the symmetric P_F.
-    let p_f_at = |r: usize, c: usize| {
-        if r >= c {
-            p_f[lower_index(r, c)]
-        } else {
-            p_f[lower_index(c, r)]
-        }
-    };
     let mut s = SMatrix::<f64, M, M>::zeros();
     for r in 0..M {
         for c in 0..=r {
@@ -274,7 +238,7 @@ fn combine_body<const M: usize>(
     if !cholesky_lower_into(&s, &mut l) {
         return None;
     }
-    // Four solves share the reciprocals of L's diagonal.
+    // The solves share the reciprocals of L's diagonal.
     let mut inverse_diagonal = [0.0; M];
     for (i, inverse) in inverse_diagonal.iter_mut().enumerate() {
         *inverse = 1.0 / l[(i, i)];
@@ -288,11 +252,10 @@ fn combine_body<const M: usize>(
             b[i] = sum * inverse_diagonal[i];
         }
     };
-    // W = L⁻¹·P_F for the angle columns; then (P_F·S⁻¹·P_F)ₐₐ = |Wₐ|².
-    let mut w = [[0.0; M]; 3];
-    for (c, column) in w.iter_mut().enumerate() {
+    let mut w = [[0.0; M]; K];
+    for (column, &c) in w.iter_mut().zip(&columns) {
         for (r, entry) in column.iter_mut().enumerate() {
-            *entry = p_f_at(r, c);
+            *entry = p_f[lower_index(r.max(c), r.min(c))];
         }
         solve(column);
     }
@@ -303,6 +266,18 @@ fn combine_body<const M: usize>(
     d[ROLL] = wrap_pi(d[ROLL]);
     d[RA] = wrap_pi(d[RA]);
     solve(&mut d);
+    Some((w, d))
+}
+
+#[inline(always)]
+fn combine_body<const M: usize>(
+    x_f: &[f64],
+    p_f: &[f64],
+    x_b: &[f64],
+    p_b: &[f64],
+) -> Option<(Vector3<f64>, Vector3<f64>)> {
+    // (P_F·S⁻¹·P_F)ₐₐ = |Wₐ|² for the angle columns.
+    let (w, d) = whitened::<M, 3>(x_f, p_f, x_b, p_b, [0, 1, 2])?;
     let mut x = Vector3::new(x_f[0], x_f[1], x_f[2]);
     let mut variance = Vector3::zeros();
     for (c, column) in w.iter().enumerate() {
@@ -313,7 +288,7 @@ fn combine_body<const M: usize>(
             reduction += column[r] * column[r];
         }
         x[c] += shift;
-        variance[c] = p_f_at(c, c) - reduction;
+        variance[c] = p_f[lower_index(c, c)] - reduction;
     }
     x[ROLL] = wrap_pi(x[ROLL]);
     x[RA] = wrap_two_pi(x[RA]);
