@@ -230,31 +230,44 @@ pub fn resolve_box_in(
     config: &ReconstructConfig,
     gyro_box: GyroBoxId,
 ) -> Result<(ResolvedBox, GyroModel)> {
-    let (mut resolved, mut model) =
-        resolve_box(flight.path(), flight.instrument(), config, gyro_box)?;
-    if resolved.bias_kind == BiasModelKind::SimulatedBank {
+    resolve_box_with(flight.path(), flight.instrument(), config, gyro_box, || {
         let truth = flight
-            .log()
-            .metadata(metadata::TRUTH)?
-            .ok_or_else(|| Error::Metadata {
-                path: flight.path().to_path_buf(),
-                record: metadata::TRUTH.into(),
-                key: gyro_box_key(gyro_box, "noise_alpha"),
-                reason: "the simulated_bank bias model needs the flight's truth record (a simulated flight)".into(),
-            })?;
-        let bank = simulated_bank(flight.path(), &truth, gyro_box)?;
-        resolved.bias_model = bank;
-        model.bias_model = bank;
-    }
-    Ok((resolved, model))
+                .log()
+                .metadata(metadata::TRUTH)?
+                .ok_or_else(|| Error::Metadata {
+                    path: flight.path().to_path_buf(),
+                    record: metadata::TRUTH.into(),
+                    key: gyro_box_key(gyro_box, "noise_alpha"),
+                    reason: "the simulated_bank bias model needs the flight's truth record (a simulated flight)".into(),
+                })?;
+        simulated_bank(flight.path(), &truth, gyro_box)
+    })
 }
 
-/// Combines `instrument` and the config into the filter's gyro model.
+/// Combines `instrument` and the config into the filter's gyro model. The
+/// `simulated_bank` bias model needs the flight's `truth` record: it is refused here
+/// (naming the field), and built by [`resolve_box_in`].
 pub fn resolve_box(
     path: &Path,
     instrument: &Instrument,
     config: &ReconstructConfig,
     gyro_box: GyroBoxId,
+) -> Result<(ResolvedBox, GyroModel)> {
+    resolve_box_with(path, instrument, config, gyro_box, || {
+        Err(Error::Config {
+            field: format!("gyro_box.{gyro_box}.bias_model"),
+            reason: "simulated_bank is built from a flight's truth record (resolve the box with resolve_box_in)".into(),
+        })
+    })
+}
+
+/// [`resolve_box`] with the `simulated_bank` bias model from `simulated`.
+fn resolve_box_with(
+    path: &Path,
+    instrument: &Instrument,
+    config: &ReconstructConfig,
+    gyro_box: GyroBoxId,
+    simulated: impl FnOnce() -> Result<BiasModel>,
 ) -> Result<(ResolvedBox, GyroModel)> {
     let known = instrument.boxes.get(&gyro_box).cloned().unwrap_or_default();
     let over = config
@@ -307,8 +320,7 @@ pub fn resolve_box(
                 },
             )?
         }
-        // Built from the flight's `truth` by [`resolve_box_in`]; a stand-in until then.
-        BiasModelKind::SimulatedBank => BiasModel::None,
+        BiasModelKind::SimulatedBank => simulated()?,
     };
     let geometry = GyroGeometry {
         misalignment: MisalignmentAngles::from_array(both.misalignment_rad.unwrap_or_default()),
