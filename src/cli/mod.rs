@@ -12,12 +12,16 @@ use crate::pipeline::{CameraChoice, ReconstructConfig};
 
 pub mod allan;
 pub mod calibrate;
+pub mod cut;
 pub mod demo;
+pub mod doctor;
 pub mod evaluate;
 pub mod example;
+pub mod export;
 pub mod import;
 pub mod info;
 pub mod interrupt;
+pub mod metadata;
 pub mod realtime;
 pub mod reconstruct;
 pub mod simulate;
@@ -52,6 +56,15 @@ pub enum Command {
     Import(import::Args),
     /// Write a short synthetic log with the catalogue's input channels (a format example).
     Example(example::Args),
+    /// JSON channels as tables: Parquet, CSV or NDJSON, one file per topic.
+    Export(export::Args),
+    /// A copy of a log with only some topics or a time span, metadata and attachments kept.
+    Cut(cut::Args),
+    /// List, read or write a log's metadata records (a copy is written; the input stays).
+    Metadata(metadata::Args),
+    /// Check a log: CRCs, summary and indexes, messages against their schemas, and what
+    /// `reconstruct` needs.
+    Doctor(doctor::Args),
 }
 
 /// The arguments `reconstruct` and `calibrate` share: which flight, config, box and
@@ -125,5 +138,9 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Allan(args) => allan::run(&args),
         Command::Realtime(args) => realtime::run(&args),
         Command::Demo(args) => demo::run_demo(&args),
+        Command::Export(args) => export::run(&args),
+        Command::Cut(args) => cut::run(&args),
+        Command::Metadata(args) => metadata::run(&args),
+        Command::Doctor(args) => doctor::run(&args),
     }
 }

@@ -10,6 +10,7 @@ pub mod messages;
 pub mod metadata;
 pub mod reader;
 pub mod schemas;
+pub mod span;
 pub mod structure;
 pub mod timeline;
 pub mod topics;

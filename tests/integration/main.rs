@@ -7,7 +7,10 @@ mod calibrate;
 mod catalogue;
 mod cli_info;
 mod common;
+mod cut_metadata;
+mod doctor;
 mod evaluate;
+mod export;
 mod fuzz;
 mod golden;
 #[cfg(feature = "dirfile")]
