@@ -4,6 +4,7 @@
 
 pub mod config_file;
 pub mod convert;
+pub mod export;
 pub mod inspect;
 pub mod instrument;
 pub mod messages;

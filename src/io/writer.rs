@@ -217,7 +217,8 @@ pub fn remove_partials_then<T>(then: impl FnOnce(&[PathBuf]) -> T) -> T {
     let registry = partials();
     let mut removed = Vec::with_capacity(registry.len());
     for partial in registry.iter() {
-        if std::fs::remove_file(partial).is_ok() {
+        // A partial output directory ([`PartialDir`]) goes with its contents.
+        if std::fs::remove_file(partial).is_ok() || std::fs::remove_dir_all(partial).is_ok() {
             removed.push(partial.clone());
         }
     }
@@ -255,6 +256,90 @@ pub fn write_file(path: &Path, bytes: &[u8], inputs: &[&Path]) -> Result<()> {
         Err(e) => {
             abandon_partial(&partial_path);
             Err(e)
+        }
+    }
+}
+
+/// An output directory written whole or not at all: its files go into `OUT.partial/`,
+/// renamed to `OUT` by [`commit`](Self::commit) and removed with its contents if dropped
+/// before (or by an interruption: it is in the registry of partial outputs). `OUT` must
+/// not exist yet: a directory is never merged into or written over.
+pub struct PartialDir {
+    partial: PathBuf,
+    output: PathBuf,
+    committed: bool,
+}
+
+impl PartialDir {
+    /// Creates `output.partial/`; refuses an `output` that exists or is one of `inputs`.
+    pub fn create(output: &Path, inputs: &[&Path]) -> Result<Self> {
+        refuse_inputs(output, inputs)?;
+        if output.exists() {
+            return Err(Error::Config {
+                field: "--output".into(),
+                reason: format!(
+                    "{} exists; the output directory is written whole and must not exist yet",
+                    output.display()
+                ),
+            });
+        }
+        let partial = partial_path_of(output);
+        let mut registry = partials();
+        // A partial directory left by a process that was killed is stale: start afresh.
+        if partial.is_dir() {
+            let _ = std::fs::remove_dir_all(&partial);
+        }
+        match std::fs::create_dir(&partial) {
+            Ok(()) => {
+                registry.push(partial.clone());
+                Ok(PartialDir {
+                    partial,
+                    output: output.to_path_buf(),
+                    committed: false,
+                })
+            }
+            Err(e) => {
+                drop(registry);
+                let dir = output
+                    .parent()
+                    .filter(|d| !d.as_os_str().is_empty())
+                    .unwrap_or(Path::new("."));
+                if e.kind() == std::io::ErrorKind::NotFound && !dir.exists() {
+                    return Err(Error::OutputDirectoryMissing {
+                        dir: dir.to_path_buf(),
+                        output: output.to_path_buf(),
+                    });
+                }
+                Err(Error::io(output, e))
+            }
+        }
+    }
+
+    /// Where the files go until the commit.
+    pub fn path(&self) -> &Path {
+        &self.partial
+    }
+
+    /// Moves the finished directory into place.
+    pub fn commit(mut self) -> Result<()> {
+        let mut registry = partials();
+        let renamed =
+            std::fs::rename(&self.partial, &self.output).map_err(|e| Error::io(&self.output, e));
+        if renamed.is_err() {
+            let _ = std::fs::remove_dir_all(&self.partial);
+        }
+        deregister(&mut registry, &self.partial);
+        self.committed = true;
+        renamed
+    }
+}
+
+impl Drop for PartialDir {
+    fn drop(&mut self) {
+        if !self.committed {
+            let mut registry = partials();
+            let _ = std::fs::remove_dir_all(&self.partial);
+            deregister(&mut registry, &self.partial);
         }
     }
 }

@@ -15,6 +15,7 @@
 //! - [`allan`](mod@allan): the Allan deviation of gyro channels;
 //! - [`evaluate`](mod@evaluate): the paper's three methods on a reconstruction, and their outputs;
 //! - [`example`]: the deterministic format-example log;
+//! - [`export`](mod@export): a log's JSON channels as Parquet, CSV or NDJSON tables;
 //! - [`import`](mod@import): a team's own recording (CSV, dirfile, ROS 2) as a flight log;
 //! - [`progress`]: the progress bar of long steps.
 
@@ -23,6 +24,7 @@ pub mod calibrate;
 pub mod config;
 pub mod evaluate;
 pub mod example;
+pub mod export;
 pub mod flight;
 pub mod import;
 pub mod progress;
