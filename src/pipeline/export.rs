@@ -56,8 +56,8 @@ pub fn export(request: &ExportRequest) -> Result<Exported> {
     };
     let dir = PartialDir::create(&request.output, &[request.log.as_path()])?;
     let total = expected_messages(&log, &request.topics);
-    let mut scan = Progress::new("scanning", request.progress);
-    let mut write = Progress::new("exporting", request.progress);
+    let mut scan = Progress::counting("scanning", "messages", request.progress);
+    let mut write = Progress::counting("exporting", "messages", request.progress);
     let mut rows = 0u64;
     let summary = export::export(&log, &options, dir.path(), &mut |pass, done| match pass {
         Pass::Scan => {

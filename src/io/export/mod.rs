@@ -797,3 +797,99 @@ pub fn export(
 pub(crate) fn file_error(path: &Path, what: impl fmt::Display) -> Error {
     Error::io(PathBuf::from(path), std::io::Error::other(what.to_string()))
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn leaves(json: &str) -> Vec<(String, Cell)> {
+        let mut out = Vec::new();
+        for_each_leaf(json.as_bytes(), &mut |path, cell| {
+            out.push((path.to_string(), cell))
+        })
+        .expect("json");
+        out
+    }
+
+    #[test]
+    fn leaves_keep_the_documents_order_with_dotted_paths_and_indexes() {
+        let got = leaves(r#"{"z":1,"a":{"q":[0.5,{"k":"x"}],"n":null},"e":[],"o":{},"b":true}"#);
+        let want = vec![
+            ("z".to_string(), Cell::Int(1)),
+            ("a.q.0".to_string(), Cell::Float(0.5)),
+            ("a.q.1.k".to_string(), Cell::Text("x".into())),
+            ("a.n".to_string(), Cell::Null),
+            ("b".to_string(), Cell::Bool(true)),
+        ];
+        assert_eq!(got, want);
+        assert_eq!(
+            leaves("3.25"),
+            vec![("value".to_string(), Cell::Float(3.25))]
+        );
+        assert_eq!(leaves("[7]"), vec![("0".to_string(), Cell::Int(7))]);
+        // Beyond i64: a float; escapes in keys and strings are read.
+        assert_eq!(
+            leaves(r#"{"big":18446744073709551615,"k\"ey":"a\u00e9"}"#),
+            vec![
+                ("big".to_string(), Cell::Float(18446744073709551615.0)),
+                ("k\"ey".to_string(), Cell::Text("aé".into())),
+            ]
+        );
+        let mut sink = |_: &str, _: Cell| {};
+        assert!(for_each_leaf(b"{\"a\":1} trailing", &mut sink).is_err());
+        assert!(for_each_leaf(b"{\"a\":", &mut sink).is_err());
+    }
+
+    #[test]
+    fn floats_read_back_to_the_bit() {
+        for x in [
+            0.1,
+            1e-300,
+            0.00580050809100224,
+            -77.84998981760249,
+            1.0 / 3.0,
+        ] {
+            let text = format!("{{\"x\":{}}}", float_text(x));
+            match &leaves(&text)[..] {
+                [(_, Cell::Float(y))] => assert_eq!(y.to_bits(), x.to_bits(), "{text}"),
+                other => panic!("{text}: {other:?}"),
+            }
+        }
+    }
+
+    #[test]
+    fn kinds_join_to_the_type_that_holds_both() {
+        use Kind::*;
+        assert_eq!(Int.join(Float), Float);
+        assert_eq!(Float.join(Int), Float);
+        assert_eq!(Null.join(Bool), Bool);
+        assert_eq!(Int.join(Null), Int);
+        assert_eq!(Bool.join(Int), Text);
+        assert_eq!(Text.join(Float), Text);
+        assert_eq!(Null.join(Null), Null);
+        let mut layout = Layout::default();
+        layout.observe(&[("a".into(), Int), ("b".into(), Null)]);
+        layout.observe(&[("a".into(), Float), ("c".into(), Bool)]);
+        layout.settle();
+        let got: Vec<(&str, Kind, bool)> = layout
+            .columns
+            .iter()
+            .map(|c| (c.name.as_str(), c.kind, c.nullable))
+            .collect();
+        assert_eq!(
+            got,
+            vec![("a", Float, false), ("b", Null, true), ("c", Bool, true)]
+        );
+    }
+
+    #[test]
+    fn file_names_follow_the_topic_and_never_collide() {
+        let mut taken = BTreeSet::new();
+        assert_eq!(file_name_of("/gyro/A", "csv", &mut taken), "gyro.A.csv");
+        assert_eq!(file_name_of("gyro.A", "csv", &mut taken), "gyro.A-2.csv");
+        assert_eq!(file_name_of("/a b/ü", "csv", &mut taken), "a_b._.csv");
+        assert_eq!(file_name_of("/", "csv", &mut taken), "_.csv");
+        assert_eq!(file_name_of("/.hidden", "csv", &mut taken), "_.hidden.csv");
+        assert_eq!(file_name_of("export", "json", &mut taken), "export-2.json");
+    }
+}
