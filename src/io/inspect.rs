@@ -261,23 +261,53 @@ pub fn reconstruct_needs(
     channels: &[ChannelInfo],
     metadata: &[MetadataInfo],
 ) -> Option<Vec<String>> {
-    let count = |topic: &str| {
-        channels
-            .iter()
-            .filter(|c| c.topic == topic)
-            .map(|c| c.messages)
-            .sum::<u64>()
-    };
+    let mut messages_by_topic: BTreeMap<String, u64> = BTreeMap::new();
+    for c in channels {
+        *messages_by_topic.entry(c.topic.clone()).or_insert(0) += c.messages;
+    }
+    let mut needs = missing_inputs(&messages_by_topic)?;
+    let instrument = metadata
+        .iter()
+        .find(|m| m.name == "instrument")
+        .map(|m| &m.record);
+    if let Some(b) = reconstruct_box(&messages_by_topic) {
+        for key in missing_instrument_keys(instrument, b) {
+            needs.push(if key.ends_with("readout_lag_s") {
+                format!("instrument `{key}` (or --config)")
+            } else {
+                format!("instrument `{key}` (or --config; `allan` measures it)")
+            });
+        }
+    }
+    Some(needs)
+}
+
+/// The gyro box whose `instrument` keys `reconstruct` reads by default: the first of `A`,
+/// `B` with messages (`None`: neither has any). `messages_by_topic` counts every declared
+/// channel, empty ones as 0.
+pub fn reconstruct_box(messages_by_topic: &BTreeMap<String, u64>) -> Option<&'static str> {
+    ["A", "B"].into_iter().find(|b| {
+        messages_by_topic
+            .get(&format!("/gyro/{b}"))
+            .is_some_and(|&n| n > 0)
+    })
+}
+
+/// The input channels `reconstruct` needs that a flight log lacks (gyro rates, star-camera
+/// solutions), from the messages of each topic (declared channels without messages as 0).
+/// `None` when the log is not a flight log: it holds no gyro channel and no solution.
+pub fn missing_inputs(messages_by_topic: &BTreeMap<String, u64>) -> Option<Vec<String>> {
+    let count = |topic: &str| messages_by_topic.get(topic).copied().unwrap_or(0);
     let boxes: Vec<&str> = ["A", "B"]
         .into_iter()
         .filter(|b| count(&format!("/gyro/{b}")) > 0)
         .collect();
-    let solutions: u64 = channels
+    let solutions: u64 = messages_by_topic
         .iter()
-        .filter(|c| c.topic.starts_with("/star_camera/") && c.topic.ends_with("/solution"))
-        .map(|c| c.messages)
+        .filter(|(topic, _)| topic.starts_with("/star_camera/") && topic.ends_with("/solution"))
+        .map(|(_, n)| n)
         .sum();
-    let declared_gyro = channels.iter().any(|c| c.topic.starts_with("/gyro/"));
+    let declared_gyro = messages_by_topic.keys().any(|t| t.starts_with("/gyro/"));
     if boxes.is_empty() && solutions == 0 && !declared_gyro {
         return None;
     }
@@ -294,19 +324,6 @@ pub fn reconstruct_needs(
              `fixes`)"
                 .to_string(),
         );
-    }
-    let instrument = metadata
-        .iter()
-        .find(|m| m.name == "instrument")
-        .map(|m| &m.record);
-    for b in boxes.iter().copied().take(1) {
-        for key in missing_instrument_keys(instrument, b) {
-            needs.push(if key.ends_with("readout_lag_s") {
-                format!("instrument `{key}` (or --config)")
-            } else {
-                format!("instrument `{key}` (or --config; `allan` measures it)")
-            });
-        }
     }
     Some(needs)
 }
