@@ -132,6 +132,10 @@ pub enum Error {
     #[error("{origin}: {reason}")]
     Import { origin: String, reason: String },
 
+    /// `doctor` found something wrong with a log; its report (on stdout) says what and where.
+    #[error("{}: doctor found {problems} problem(s): see its report on stdout", path.display())]
+    Unhealthy { path: PathBuf, problems: usize },
+
     /// A numeric method failed in a way the caller must hear about.
     #[error("{stage} at {time}: {reason}")]
     Numeric {
