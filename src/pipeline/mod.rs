@@ -15,12 +15,14 @@
 //! - [`allan`](mod@allan): the Allan deviation of gyro channels;
 //! - [`evaluate`](mod@evaluate): the paper's three methods on a reconstruction, and their outputs;
 //! - [`example`]: the deterministic format-example log;
+//! - [`doctor`](mod@doctor): a log's checks, with a progress bar;
 //! - [`import`](mod@import): a team's own recording (CSV, dirfile, ROS 2) as a flight log;
 //! - [`progress`]: the progress bar of long steps.
 
 pub mod allan;
 pub mod calibrate;
 pub mod config;
+pub mod doctor;
 pub mod evaluate;
 pub mod example;
 pub mod flight;
