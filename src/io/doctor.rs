@@ -1249,10 +1249,7 @@ fn check_catalogue(log: &LogFile, channels: &[ChannelReport], findings: &mut Fin
         return false;
     };
     for need in &missing {
-        findings.problem(
-            Check::Catalogue,
-            format!("reconstruct needs {need}, and the log has none"),
-        );
+        findings.problem(Check::Catalogue, format!("reconstruct needs {need}"));
     }
     for c in channels {
         if let Some(expected) = catalogue_schema(&c.topic)
@@ -1306,4 +1303,217 @@ fn check_catalogue(log: &LogFile, channels: &[ChannelReport], findings: &mut Fin
         ),
     );
     true
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::io::writer::{LogWriter, Provenance, WriterOptions};
+
+    fn no_progress(_: u64, _: u64) {}
+
+    /// A log of gyro rates on `/team/rates` (not a flight log: no catalogue topic) over many
+    /// 4 KiB chunks (seconds 1 to 51 at 100 Hz).
+    fn many_chunks(dir: &Path) -> std::path::PathBuf {
+        let path = dir.join("chunks.mcap");
+        let options = WriterOptions {
+            chunk_size_bytes: 4096,
+            ..WriterOptions::default()
+        };
+        let mut log =
+            LogWriter::create_with(&path, &[], Provenance::default(), options).expect("create");
+        let mut gyro = log.channel::<GyroRatesMsg>("/team/rates").expect("channel");
+        for k in 0..5000u64 {
+            let t = Timestamp::from_nanos(1_000_000_000 + k * 10_000_000);
+            let rate_rad_s = [k as f64 * 1e-7, -1e-6, 0.1 / (k + 1) as f64];
+            log.write(&mut gyro, t, t, &GyroRatesMsg { rate_rad_s })
+                .expect("write");
+        }
+        log.finish().expect("finish");
+        path
+    }
+
+    #[test]
+    fn the_catalogue_names_each_topics_schema() {
+        assert_eq!(catalogue_schema("/gyro/B"), Some("gyrostar.GyroRates"));
+        assert_eq!(
+            catalogue_schema("/star_camera/12/solution"),
+            Some("gyrostar.StarCameraSolution")
+        );
+        assert_eq!(
+            catalogue_schema("/star_camera/0/trigger"),
+            Some("gyrostar.StarCameraTrigger")
+        );
+        assert_eq!(
+            catalogue_schema("/coarse/sun_sensor"),
+            Some("gyrostar.CoarseReading")
+        );
+        assert_eq!(catalogue_schema("/tf"), Some("foxglove.FrameTransform"));
+        assert_eq!(catalogue_schema("/star_camera/x/solution"), None);
+        assert_eq!(catalogue_schema("/star_camera//solution"), None);
+        assert_eq!(catalogue_schema("/diagnostics"), None);
+        // Every fixed topic of the catalogue has one.
+        for topic in topics::catalogue() {
+            assert!(catalogue_schema(&topic).is_some(), "{topic}");
+        }
+    }
+
+    #[test]
+    fn findings_are_bounded_per_check_and_ordered_by_check() {
+        let mut findings = Findings::new(Path::new("f.mcap"));
+        findings.note(Check::Catalogue, "a note");
+        for k in 0..(FINDINGS_PER_CHECK + 5) {
+            findings.problem(Check::Chunks, format!("chunk {k}"));
+        }
+        findings.problem(Check::Structure, "cut short");
+        let (checks, kept) = findings.finish();
+        let chunks = checks
+            .iter()
+            .find(|c| c.check == Check::Chunks)
+            .expect("chunks");
+        assert_eq!(chunks.problems, FINDINGS_PER_CHECK + 5);
+        assert!(!chunks.passed);
+        assert!(
+            checks
+                .iter()
+                .find(|c| c.check == Check::Catalogue)
+                .is_some_and(|c| c.passed && c.notes == 1)
+        );
+        assert_eq!(kept[0].message, "f.mcap: cut short");
+        assert_eq!(kept[1].message, "f.mcap: chunk 0");
+        assert_eq!(
+            kept[FINDINGS_PER_CHECK].message,
+            format!("f.mcap: chunk {}", FINDINGS_PER_CHECK - 1)
+        );
+        assert_eq!(
+            kept[FINDINGS_PER_CHECK + 1].message,
+            "f.mcap: and 5 more problems of the chunks check"
+        );
+        assert_eq!(kept.last().map(|f| f.severity), Some(Severity::Note));
+    }
+
+    #[test]
+    fn messages_are_counted_parsed_and_validated() {
+        let schema = Arc::new(mcap::Schema {
+            id: 1,
+            name: GyroRatesMsg::SCHEMA_NAME.into(),
+            encoding: "jsonschema".into(),
+            data: GyroRatesMsg::SCHEMA_JSON.as_bytes().to_vec().into(),
+        });
+        let channel = Arc::new(mcap::Channel {
+            id: 3,
+            topic: topics::GYRO_A.into(),
+            schema: Some(schema),
+            message_encoding: "json".into(),
+            metadata: BTreeMap::new(),
+        });
+        let channels = BTreeMap::from([(3u16, channel)]);
+        let mut findings = Findings::new(Path::new("f.mcap"));
+        let validators = compile_schemas(&channels, &mut findings);
+        let mut scan = PartScan::default();
+        let bodies: [(u16, u64, &[u8]); 5] = [
+            (3, 10, br#"{"rate_rad_s":[0.0,1.0,2.0]}"#),
+            (3, 20, br#"{"rate_rad_s":[0.0,"x",2.0]}"#),
+            (3, 30, br#"{"rate_rad_s":[0.0,1.0]}"#),
+            (3, 40, b"{not json"),
+            (9, 50, br#"{"rate_rad_s":[0.0,1.0,2.0]}"#),
+        ];
+        for (channel_id, log_time, data) in bodies {
+            let m = MessageRecord {
+                channel_id,
+                sequence: 0,
+                log_time,
+                publish_time: log_time,
+                data,
+            };
+            check_message(&m, &channels, &validators, &mut scan);
+        }
+        let t = &scan.per_channel[&3];
+        assert_eq!((t.messages, t.invalid, t.not_json), (4, 2, 1));
+        assert_eq!((t.first_ns, t.last_ns), (Some(10), Some(40)));
+        assert_eq!(t.violations.len(), VIOLATIONS_PER_CHANNEL);
+        assert_eq!(t.violations[0].instance_path, "/rate_rad_s/1");
+        assert_eq!(t.violations[0].log_time_ns, 20);
+        assert_eq!(t.violations[1].instance_path, "/rate_rad_s");
+        assert!(
+            t.violations[2].message.starts_with("not JSON"),
+            "{:?}",
+            t.violations
+        );
+        assert_eq!(scan.undeclared[&9], (1, 50));
+    }
+
+    #[test]
+    fn a_schema_that_does_not_compile_is_a_problem_naming_it() {
+        let schema = mcap::Schema {
+            id: 4,
+            name: "team.Broken".into(),
+            encoding: "jsonschema".into(),
+            data: br#"{"type": "no-such-type"}"#.to_vec().into(),
+        };
+        let mut findings = Findings::new(Path::new("f.mcap"));
+        assert!(matches!(
+            compile(&schema, &mut findings),
+            Validation::Broken
+        ));
+        let (_, kept) = findings.finish();
+        assert_eq!(kept.len(), 1);
+        assert!(
+            kept[0].severity == Severity::Problem
+                && kept[0]
+                    .message
+                    .contains("`team.Broken` (id 4) does not compile"),
+            "{kept:?}"
+        );
+    }
+
+    #[test]
+    fn damaged_chunks_are_reported_in_file_order_whatever_the_thread_count() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let path = many_chunks(dir.path());
+        let clean = diagnose(&path, &no_progress).expect("diagnose");
+        assert!(clean.passed, "{:#?}", clean.findings);
+        assert_eq!(clean.messages, 5000);
+        let chunks = LogFile::open(&path).expect("open").layout().chunks.clone();
+        assert!(chunks.len() > 20);
+        let mut bytes = std::fs::read(&path).expect("read");
+        for chunk in [&chunks[3], &chunks[17]] {
+            for b in &mut bytes[chunk.data.start + 40..chunk.data.start + 104] {
+                *b = !*b;
+            }
+        }
+        let damaged = dir.path().join("damaged.mcap");
+        std::fs::write(&damaged, &bytes).expect("write");
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .expect("pool")
+                .install(|| diagnose(&damaged, &no_progress))
+                .expect("diagnose")
+        };
+        let one = run(1);
+        assert_eq!(one, run(3));
+        assert!(!one.passed);
+        let chunk_problems: Vec<&str> = one
+            .findings
+            .iter()
+            .filter(|f| f.check == Check::Chunks && f.severity == Severity::Problem)
+            .map(|f| f.message.as_str())
+            .collect();
+        assert_eq!(chunk_problems.len(), 2, "{chunk_problems:#?}");
+        for (problem, chunk) in chunk_problems.iter().zip([&chunks[3], &chunks[17]]) {
+            assert!(
+                problem.contains(&format!("the chunk at byte {}:", chunk.offset)),
+                "{problem}"
+            );
+        }
+        // The chunks left unread are not counted again as statistics that disagree.
+        let statistics = one
+            .checks
+            .iter()
+            .find(|c| c.check == Check::Statistics)
+            .expect("statistics");
+        assert_eq!(statistics.problems, 0, "{statistics:?}");
+    }
 }
