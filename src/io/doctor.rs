@@ -1,8 +1,9 @@
 //! `doctor`: what is wrong with a log, in plain words, as a serialisable [`DoctorReport`].
 //!
 //! The checks, each a [`Check`] with its own summary line:
-//! - **structure**: how the file ends ([`End`] of [`Layout::scan`]: complete, cut short,
-//!   damaged at a byte), the data-section CRC and the header;
+//! - **structure**: how the file ends ([`End`] of
+//!   [`Layout::scan`](structure::Layout::scan): complete, cut short, damaged at a byte),
+//!   the data-section CRC and the header;
 //! - **chunks**: every chunk decompressed, its size and CRC checked
 //!   ([`structure::chunk_records`]) and its records framed, its messages inside its time
 //!   bounds; attachments against their own CRCs;
