@@ -41,6 +41,10 @@ pub struct RawMessage<'a> {
     pub log_time: Timestamp,
     pub publish_time: Timestamp,
     pub data: &'a [u8],
+    /// The byte offset of the top-level record that holds it: its chunk, or the message
+    /// record itself outside chunks (what orders it among metadata records and
+    /// attachments, [`crate::io::copy`]).
+    pub record_offset: u64,
 }
 
 impl RawMessage<'_> {
@@ -381,8 +385,10 @@ impl LogFile {
         // Every record before `data_end` passed the structure scan.
         while let Ok(Some(record)) = structure::record_at(bytes, pos, limit) {
             pos = record.end() as usize;
+            let record_offset = record.offset;
             let mut take = |offset: String, opcode: u8, body: &[u8]| -> Result<()> {
-                self.take_streamed(&offset, opcode, body, &mut declared, &mut report, visit)
+                let at = (offset.as_str(), record_offset);
+                self.take_streamed(at, opcode, body, &mut declared, &mut report, visit)
             };
             if record.opcode == mcap::records::op::CHUNK {
                 let Some(&i) = self.chunk_at.get(&record.offset) else {
@@ -469,10 +475,11 @@ impl LogFile {
         Ok(report)
     }
 
-    /// One schema, channel or message record of a stream.
+    /// One schema, channel or message record of a stream; `(at, record_offset)`: where
+    /// it is, in words, and the offset of the top-level record holding it.
     fn take_streamed(
         &self,
-        at: &str,
+        (at, record_offset): (&str, u64),
         opcode: u8,
         body: &[u8],
         declared: &mut Declared,
@@ -543,6 +550,7 @@ impl LogFile {
                     log_time,
                     publish_time: Timestamp::from_nanos(m.publish_time),
                     data: m.data,
+                    record_offset,
                 })?;
                 report.messages += 1;
                 report.last_log_time = Some(log_time);

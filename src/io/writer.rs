@@ -103,7 +103,7 @@ impl<M> Channel<M> {
 
 /// Writes one MCAP log. See the module docs.
 pub struct LogWriter {
-    writer: Option<mcap::Writer<BufWriter<File>>>,
+    writer: Option<McapFile>,
     partial_path: PathBuf,
     final_path: PathBuf,
     schemas: HashMap<&'static str, u16>,
@@ -202,7 +202,7 @@ fn commit_partial(partial: &Path, output: &Path) -> Result<()> {
 }
 
 /// Removes an unfinished `partial` and deregisters it.
-fn abandon_partial(partial: &Path) {
+pub(crate) fn abandon_partial(partial: &Path) {
     let mut registry = partials();
     let _ = std::fs::remove_file(partial);
     deregister(&mut registry, partial);
@@ -259,6 +259,61 @@ pub fn write_file(path: &Path, bytes: &[u8], inputs: &[&Path]) -> Result<()> {
     }
 }
 
+/// The MCAP writer of a file being written (to its `.partial` path).
+pub(crate) type McapFile = mcap::Writer<BufWriter<File>>;
+
+/// Starts the MCAP file `path` as `path.partial`, registered (see the module docs), in
+/// zstd chunks with `options` and the header's `profile`; refuses to write over any of
+/// `inputs`. The caller finishes it with [`finish_mcap`], or removes it with
+/// [`abandon_partial`].
+pub(crate) fn start_mcap(
+    path: &Path,
+    inputs: &[&Path],
+    options: WriterOptions,
+    profile: &str,
+) -> Result<(PathBuf, McapFile)> {
+    refuse_inputs(path, inputs)?;
+    let (partial_path, file) = create_partial(path)?;
+    let started = mcap::WriteOptions::new()
+        .compression(Some(mcap::Compression::Zstd))
+        .compression_level(options.zstd_level)
+        .compression_threads(options.compression_threads)
+        .chunk_size(Some(options.chunk_size_bytes))
+        .library(concat!("gyrostar ", env!("CARGO_PKG_VERSION")))
+        .profile(profile)
+        .create(BufWriter::with_capacity(1 << 20, file))
+        .map_err(|e| Error::mcap(&partial_path, "starting the file", e));
+    match started {
+        Ok(writer) => Ok((partial_path, writer)),
+        Err(e) => {
+            abandon_partial(&partial_path);
+            Err(e)
+        }
+    }
+}
+
+/// Closes `writer` (its summary and footer), syncs it and moves `partial` into place as
+/// `output`. Every failure removes `partial`.
+pub(crate) fn finish_mcap(mut writer: McapFile, partial: &Path, output: &Path) -> Result<()> {
+    let closed = writer
+        .finish()
+        .map_err(|e| Error::mcap(partial, "finishing the file", e))
+        .and_then(|_| {
+            let file = writer
+                .into_inner()
+                .into_inner()
+                .map_err(|e| Error::io(partial, e.into_error()))?;
+            file.sync_all().map_err(|e| Error::io(partial, e))
+        });
+    match closed {
+        Ok(()) => commit_partial(partial, output),
+        Err(e) => {
+            abandon_partial(partial);
+            Err(e)
+        }
+    }
+}
+
 impl LogWriter {
     /// Starts `path` (written as `path.partial` until [`finish`](Self::finish)); `inputs`
     /// are the files the command reads, none of which may be `path`.
@@ -273,24 +328,7 @@ impl LogWriter {
         provenance: Provenance,
         options: WriterOptions,
     ) -> Result<Self> {
-        refuse_inputs(path, inputs)?;
-        let (partial_path, file) = create_partial(path)?;
-        let started = mcap::WriteOptions::new()
-            .compression(Some(mcap::Compression::Zstd))
-            .compression_level(options.zstd_level)
-            .compression_threads(options.compression_threads)
-            .chunk_size(Some(options.chunk_size_bytes))
-            .library(concat!("gyrostar ", env!("CARGO_PKG_VERSION")))
-            .profile("")
-            .create(BufWriter::with_capacity(1 << 20, file))
-            .map_err(|e| Error::mcap(&partial_path, "starting the file", e));
-        let writer = match started {
-            Ok(writer) => writer,
-            Err(e) => {
-                abandon_partial(&partial_path);
-                return Err(e);
-            }
-        };
+        let (partial_path, writer) = start_mcap(path, inputs, options, "")?;
         let mut log = LogWriter {
             writer: Some(writer),
             partial_path,
@@ -306,7 +344,7 @@ impl LogWriter {
         Ok(log)
     }
 
-    fn inner(&mut self) -> &mut mcap::Writer<BufWriter<File>> {
+    fn inner(&mut self) -> &mut McapFile {
         // `writer` is only taken by `finish`, which consumes `self`.
         match self.writer.as_mut() {
             Some(w) => w,
@@ -412,27 +450,10 @@ impl LogWriter {
         self.inner()
             .attach(&attachment)
             .map_err(|e| Error::mcap(&path, "config attachment", e))?;
-        let Some(mut writer) = self.writer.take() else {
+        let Some(writer) = self.writer.take() else {
             unreachable!("LogWriter finished twice")
         };
-        // From here `Drop` no longer removes the file: every failure must.
-        let closed = writer
-            .finish()
-            .map_err(|e| Error::mcap(&path, "finishing the file", e))
-            .and_then(|_| {
-                let file = writer
-                    .into_inner()
-                    .into_inner()
-                    .map_err(|e| Error::io(&path, e.into_error()))?;
-                file.sync_all().map_err(|e| Error::io(&path, e))
-            });
-        match closed {
-            Ok(()) => commit_partial(&self.partial_path, &self.final_path),
-            Err(e) => {
-                abandon_partial(&self.partial_path);
-                Err(e)
-            }
-        }
+        finish_mcap(writer, &self.partial_path, &self.final_path)
     }
 
     /// Where the finished file will be.
