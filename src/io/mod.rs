@@ -1,9 +1,10 @@
 //! Everything that touches files or serde: the message wire types and their schemas, the
 //! topic catalogue, metadata records, config files, the MCAP writer and readers (the
-//! file's structure checked first), and the time audit of a log's channels in file order.
+//! file's structure checked first), the raw copy of a log (`cut`, `metadata set`), and the time audit of a log's channels in file order.
 
 pub mod config_file;
 pub mod convert;
+pub mod copy;
 pub mod inspect;
 pub mod instrument;
 pub mod messages;
