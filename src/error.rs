@@ -104,6 +104,15 @@ pub enum Error {
         reason: String,
     },
 
+    /// A metadata record asked for by name is not in the log.
+    #[error("{}: no metadata record `{record}` (the log's records: {present})", path.display())]
+    MissingRecord {
+        path: PathBuf,
+        record: String,
+        /// The names present, or `none`.
+        present: String,
+    },
+
     /// The output path is one of the inputs.
     #[error("{}: refusing to write the output over an input file", path.display())]
     WouldOverwriteInput { path: PathBuf },

@@ -16,11 +16,14 @@
 //! - [`evaluate`](mod@evaluate): the paper's three methods on a reconstruction, and their outputs;
 //! - [`example`]: the deterministic format-example log;
 //! - [`import`](mod@import): a team's own recording (CSV, dirfile, ROS 2) as a flight log;
+//! - [`cut`](mod@cut): a copy of a log with some topics and a span, or with a metadata
+//!   record set, every other record and attachment kept;
 //! - [`progress`]: the progress bar of long steps.
 
 pub mod allan;
 pub mod calibrate;
 pub mod config;
+pub mod cut;
 pub mod evaluate;
 pub mod example;
 pub mod flight;
