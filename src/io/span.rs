@@ -234,7 +234,10 @@ mod tests {
     #[test]
     fn bounds_parse_as_seconds_or_times_and_refuse_the_rest() {
         assert_eq!("90".parse::<TimeBound>(), Ok(TimeBound::FromStart(90.0)));
-        assert_eq!("1.5e3".parse::<TimeBound>(), Ok(TimeBound::FromStart(1500.0)));
+        assert_eq!(
+            "1.5e3".parse::<TimeBound>(),
+            Ok(TimeBound::FromStart(1500.0))
+        );
         assert!(matches!(
             "2012-12-29T03:00:00Z".parse::<TimeBound>(),
             Ok(TimeBound::At(_))

@@ -107,7 +107,7 @@ fn copy_messages<'a>(
     let report = log.for_each_message(|m: RawMessage<'_>| {
         copy.reached(m.record_offset)?;
         copied.read += 1;
-        if copied.read % (1 << 16) == 0 {
+        if copied.read.is_multiple_of(1 << 16) {
             bar.update(copied.read, total.max(copied.read));
         }
         if !keep_channel(m.channel) {
@@ -209,14 +209,18 @@ fn nothing_kept(
     span: Span,
     channel_bounds: Option<(u64, u64)>,
 ) -> Error {
+    let Some((first, last)) = channel_bounds else {
+        // No message of the topics at all, whatever the span.
+        return Error::NoMessages {
+            path: log.path().to_path_buf(),
+            topic: list(topics),
+            need: "nothing to cut, no output written".into(),
+        };
+    };
     let which = if topics.is_empty() {
         "the log".to_string()
     } else {
-        format!("{} in the log", list(topics))
-    };
-    let held = match channel_bounds {
-        None => "no message at all".to_string(),
-        Some((a, b)) => format!("messages from {} to {}", time_text(a), time_text(b)),
+        list(topics)
     };
     let from = match span.start_ns {
         0 => "the start".to_string(),
@@ -226,15 +230,13 @@ fn nothing_kept(
         u64::MAX => "the end".to_string(),
         t => format!("before {}", time_text(t)),
     };
-    Error::NoMessages {
-        path: log.path().to_path_buf(),
-        topic: if topics.is_empty() {
-            "(every topic)".into()
-        } else {
-            list(topics)
-        },
-        need: format!(
-            "nothing to cut: {which} holds {held}, none from {from} to {to}; no output written"
+    Error::Config {
+        field: "--start/--end".into(),
+        reason: format!(
+            "{}: {which} holds messages from {} to {}, none from {from} to {to}: nothing to cut, no output written",
+            log.path().display(),
+            time_text(first),
+            time_text(last)
         ),
     }
 }

@@ -677,3 +677,68 @@ fn the_python_reader_sees_every_record_and_attachment_of_a_cut() {
     assert_eq!(attachments[0]["name"], "calib.bin");
     assert_eq!(attachments[0]["bytes"], 256);
 }
+
+#[test]
+fn a_cut_short_log_is_refused_unless_salvaged_and_then_its_intact_part_is_cut() {
+    let dir = temp_dir();
+    let whole = foreign_fixture(dir.path());
+    let bytes = std::fs::read(&whole).expect("read");
+    let input = dir.path().join("short.mcap");
+    std::fs::write(&input, &bytes[..bytes.len() * 2 / 3]).expect("write");
+    let out = dir.path().join("out.mcap");
+    let e = refused(&["cut", s(&input), "-o", s(&out)], &input, &out);
+    assert!(
+        e.contains("short.mcap") && e.contains("cut short") && e.contains("--salvage"),
+        "{e}"
+    );
+    let salvaged = run_ok(&["cut", s(&input), "--salvage", "-o", s(&out)]);
+    assert!(
+        stderr(&salvaged).contains("warning: "),
+        "{}",
+        stderr(&salvaged)
+    );
+    // The intact part's messages, a prefix of the whole log's.
+    let got = messages(&out);
+    let all = messages(&whole);
+    assert!(!got.is_empty() && got.len() < all.len());
+    assert_eq!(got, all[..got.len()]);
+}
+
+#[test]
+#[ignore = "acceptance: needs the Python mcap package (tools/.venv); ~2 s"]
+fn messages_on_an_undeclared_channel_id_are_named_in_a_warning_when_salvaged() {
+    let dir = temp_dir();
+    let input = dir.path().join("undeclared.mcap");
+    // The Python writer does not check channel ids: 10 messages on id 99, never declared.
+    let script = r#"
+import sys
+from mcap.writer import Writer
+with open(sys.argv[1], "wb") as f:
+    w = Writer(f)
+    w.start(profile="x")
+    s = w.register_schema(name="s", encoding="jsonschema", data=b"{}")
+    c = w.register_channel(topic="/a", message_encoding="json", schema_id=s)
+    w.add_metadata("site", {"k": "v"})
+    for k in range(100):
+        t = 10**18 + k * 10**7
+        w.add_message(channel_id=c, log_time=t, publish_time=t, data=b"{}", sequence=k)
+        if k % 10 == 0:
+            w.add_message(channel_id=99, log_time=t, publish_time=t, data=b"{}", sequence=k)
+    w.finish()
+"#;
+    let made = Command::new(python())
+        .args(["-c", script, s(&input)])
+        .output()
+        .expect("run python");
+    assert!(made.status.success(), "{}", stderr(&made));
+    let out = dir.path().join("out.mcap");
+    refused(&["cut", s(&input), "-o", s(&out)], &input, &out);
+    let result = run_ok(&["cut", s(&input), "--salvage", "-o", s(&out)]);
+    let e = stderr(&result);
+    assert!(
+        e.contains("warning: ") && e.contains("10 message(s) on channel id 99"),
+        "{e}"
+    );
+    assert_eq!(messages(&out).len(), 100);
+    assert_eq!(side_records(&out).1, side_records(&input).1);
+}
