@@ -1,10 +1,12 @@
 //! Everything that touches files or serde: the message wire types and their schemas, the
 //! topic catalogue, metadata records, config files, the MCAP writer and readers (the
-//! file's structure checked first), the time audit of a log's channels in file order, and
-//! `doctor`'s checks of a whole log.
+//! file's structure checked first), the raw copy of a log (`cut`, `metadata set`), the
+//! tables of `export`, the time audit of a log's channels in file order, and `doctor`'s
+//! checks of a whole log.
 
 pub mod config_file;
 pub mod convert;
+pub mod copy;
 pub mod doctor;
 pub mod export;
 pub mod inspect;

@@ -18,11 +18,14 @@
 //! - [`doctor`](mod@doctor): a log's checks, with a progress bar;
 //! - [`export`](mod@export): a log's JSON channels as Parquet, CSV or NDJSON tables;
 //! - [`import`](mod@import): a team's own recording (CSV, dirfile, ROS 2) as a flight log;
+//! - [`cut`](mod@cut): a copy of a log with some topics and a span, or with a metadata
+//!   record set, every other record and attachment kept;
 //! - [`progress`]: the progress bar of long steps.
 
 pub mod allan;
 pub mod calibrate;
 pub mod config;
+pub mod cut;
 pub mod doctor;
 pub mod evaluate;
 pub mod example;
