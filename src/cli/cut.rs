@@ -4,11 +4,11 @@
 
 use std::path::PathBuf;
 
-use crate::cli::print_json;
+use crate::cli::{SelectArgs, print_json};
 use crate::error::Result;
 use crate::io::LogFile;
 use crate::io::reader::ReadPolicy;
-use crate::io::span::{TimeBound, span_of};
+use crate::io::span::span_of;
 use crate::pipeline::cut::{CutSummary, cut};
 
 /// Arguments of `gyrostar cut`.
@@ -16,15 +16,8 @@ use crate::pipeline::cut::{CutSummary, cut};
 pub struct Args {
     /// The MCAP log to cut.
     pub log: PathBuf,
-    /// Only these topics (several may follow one flag, or repeat it).
-    #[arg(long, num_args = 1..)]
-    pub topics: Vec<String>,
-    /// Keep messages from this time: seconds from the log's first message, or RFC 3339.
-    #[arg(long)]
-    pub start: Option<TimeBound>,
-    /// Keep messages before this time: seconds from the log's first message, or RFC 3339.
-    #[arg(long)]
-    pub end: Option<TimeBound>,
+    #[command(flatten)]
+    pub select: SelectArgs,
     /// The output log.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -40,14 +33,10 @@ pub struct Args {
 
 /// Runs `gyrostar cut`.
 pub fn run(args: &Args) -> Result<()> {
-    let policy = if args.salvage {
-        ReadPolicy::IntactPart
-    } else {
-        ReadPolicy::Strict
-    };
+    let policy = ReadPolicy::salvage_if(args.salvage);
     let log = LogFile::open_with(&args.log, policy)?;
-    let span = span_of(&log, args.start, args.end)?;
-    let summary = cut(&log, &args.topics, span, &args.output, true)?;
+    let span = span_of(&log, args.select.start, args.select.end)?;
+    let summary = cut(&log, &args.select.topics, span, &args.output, true)?;
     for warning in &summary.warnings {
         eprintln!("warning: {warning}");
     }

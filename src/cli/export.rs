@@ -4,10 +4,9 @@
 
 use std::path::PathBuf;
 
-use crate::cli::print_json;
+use crate::cli::{SelectArgs, print_json};
 use crate::error::Result;
 use crate::io::export::Format;
-use crate::io::span::TimeBound;
 use crate::pipeline::export::{ExportRequest, export, table};
 
 /// Arguments of `gyrostar export`.
@@ -18,15 +17,8 @@ pub struct Args {
     /// The table format: parquet, csv or ndjson.
     #[arg(long, default_value = "parquet")]
     pub format: Format,
-    /// Only these topics (several may follow one flag, or repeat it).
-    #[arg(long, num_args = 1..)]
-    pub topics: Vec<String>,
-    /// Keep messages from this time: seconds from the log's first message, or RFC 3339.
-    #[arg(long)]
-    pub start: Option<TimeBound>,
-    /// Keep messages before this time: seconds from the log's first message, or RFC 3339.
-    #[arg(long)]
-    pub end: Option<TimeBound>,
+    #[command(flatten)]
+    pub select: SelectArgs,
     /// The output directory (one file per topic, and export.json); it must not exist.
     #[arg(short, long)]
     pub output: PathBuf,
@@ -43,9 +35,9 @@ pub fn run(args: &Args) -> Result<()> {
     let request = ExportRequest {
         log: args.log.clone(),
         format: args.format,
-        topics: args.topics.clone(),
-        start: args.start,
-        end: args.end,
+        topics: args.select.topics.clone(),
+        start: args.select.start,
+        end: args.select.end,
         output: args.output.clone(),
         salvage: args.salvage,
         progress: true,

@@ -60,11 +60,7 @@ struct Named<'a> {
 
 /// Runs `gyrostar metadata`.
 pub fn run(args: &Args) -> Result<()> {
-    let policy = if args.salvage {
-        ReadPolicy::IntactPart
-    } else {
-        ReadPolicy::Strict
-    };
+    let policy = ReadPolicy::salvage_if(args.salvage);
     let log = LogFile::open_with(&args.log, policy)?;
     let result = match &args.action {
         None => list(&log, args.json),

@@ -7,6 +7,7 @@ use clap::{Parser, Subcommand};
 
 use crate::error::Result;
 use crate::io::reader::ReadPolicy;
+use crate::io::span::TimeBound;
 use crate::io::topics::GyroBoxId;
 use crate::pipeline::{CameraChoice, ReconstructConfig};
 
@@ -67,6 +68,20 @@ pub enum Command {
     Doctor(doctor::Args),
 }
 
+/// The messages a log tool (`export`, `cut`) keeps: some topics and a span of log time.
+#[derive(Debug, clap::Args)]
+pub struct SelectArgs {
+    /// Only these topics (several may follow one flag, or repeat it).
+    #[arg(long, num_args = 1..)]
+    pub topics: Vec<String>,
+    /// Keep messages from this time: seconds from the log's first message, or RFC 3339.
+    #[arg(long)]
+    pub start: Option<TimeBound>,
+    /// Keep messages before this time: seconds from the log's first message, or RFC 3339.
+    #[arg(long)]
+    pub end: Option<TimeBound>,
+}
+
 /// The arguments `reconstruct` and `calibrate` share: which flight, config, box and
 /// cameras, how many threads, and JSON output.
 #[derive(Debug, clap::Args)]
@@ -99,11 +114,7 @@ pub struct FlightArgs {
 impl FlightArgs {
     /// How the flight is read: strict, or its intact part with `--salvage`.
     pub fn read_policy(&self) -> ReadPolicy {
-        if self.salvage {
-            ReadPolicy::IntactPart
-        } else {
-            ReadPolicy::Strict
-        }
+        ReadPolicy::salvage_if(self.salvage)
     }
 
     /// The config file's contents, or the defaults.

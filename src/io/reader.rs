@@ -75,6 +75,17 @@ pub enum ReadPolicy {
     IntactPart,
 }
 
+impl ReadPolicy {
+    /// The policy of a command's `--salvage` flag: the intact part when set, else strict.
+    pub fn salvage_if(salvage: bool) -> Self {
+        if salvage {
+            ReadPolicy::IntactPart
+        } else {
+            ReadPolicy::Strict
+        }
+    }
+}
+
 /// How a streaming read ended.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct StreamReport {

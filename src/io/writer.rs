@@ -156,6 +156,22 @@ fn partial_path_of(output: &Path) -> PathBuf {
     PathBuf::from(name)
 }
 
+/// The error of a failed creation of `output`'s partial file or directory: it names
+/// `output` (what the user asked for), and a missing directory is said in plain words.
+fn creation_error(output: &Path, e: std::io::Error) -> Error {
+    let dir = output
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if e.kind() == std::io::ErrorKind::NotFound && !dir.exists() {
+        return Error::OutputDirectoryMissing {
+            dir: dir.to_path_buf(),
+            output: output.to_path_buf(),
+        };
+    }
+    Error::io(output, e)
+}
+
 /// Creates `output.partial` and registers it. A failure names `output` (the file the
 /// user asked for), and a missing directory says so in plain words.
 fn create_partial(output: &Path) -> Result<(PathBuf, File)> {
@@ -168,17 +184,7 @@ fn create_partial(output: &Path) -> Result<(PathBuf, File)> {
         }
         Err(e) => {
             drop(registry);
-            let dir = output
-                .parent()
-                .filter(|d| !d.as_os_str().is_empty())
-                .unwrap_or(Path::new("."));
-            if e.kind() == std::io::ErrorKind::NotFound && !dir.exists() {
-                return Err(Error::OutputDirectoryMissing {
-                    dir: dir.to_path_buf(),
-                    output: output.to_path_buf(),
-                });
-            }
-            Err(Error::io(output, e))
+            Err(creation_error(output, e))
         }
     }
 }
@@ -300,17 +306,7 @@ impl PartialDir {
             }
             Err(e) => {
                 drop(registry);
-                let dir = output
-                    .parent()
-                    .filter(|d| !d.as_os_str().is_empty())
-                    .unwrap_or(Path::new("."));
-                if e.kind() == std::io::ErrorKind::NotFound && !dir.exists() {
-                    return Err(Error::OutputDirectoryMissing {
-                        dir: dir.to_path_buf(),
-                        output: output.to_path_buf(),
-                    });
-                }
-                Err(Error::io(output, e))
+                Err(creation_error(output, e))
             }
         }
     }

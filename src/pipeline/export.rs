@@ -42,11 +42,7 @@ pub struct Exported {
 /// Runs an export.
 pub fn export(request: &ExportRequest) -> Result<Exported> {
     let started = Instant::now();
-    let policy = if request.salvage {
-        ReadPolicy::IntactPart
-    } else {
-        ReadPolicy::Strict
-    };
+    let policy = ReadPolicy::salvage_if(request.salvage);
     let log = LogFile::open_with(&request.log, policy)?;
     let span = span_of(&log, request.start, request.end)?;
     let options = ExportOptions {
