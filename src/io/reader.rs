@@ -592,6 +592,33 @@ impl LogFile {
         Ok(topics)
     }
 
+    /// The log's topics, each of `asked` checked to be one of them: the topics asked for
+    /// (`--topics`) that the log lacks are an error naming them all and listing the log's.
+    pub fn require_topics(&self, asked: &[String]) -> Result<BTreeSet<String>> {
+        let present = self.topics()?;
+        let missing: Vec<&str> = asked
+            .iter()
+            .filter(|t| !present.contains(*t))
+            .map(String::as_str)
+            .collect();
+        if missing.is_empty() {
+            return Ok(present);
+        }
+        let names: Vec<&str> = present.iter().map(String::as_str).collect();
+        Err(Error::MissingTopic {
+            path: self.path.clone(),
+            topic: missing.join(", "),
+            hint: format!(
+                "--topics asked for it; the log's topics: {}",
+                if names.is_empty() {
+                    "none".to_string()
+                } else {
+                    names.join(", ")
+                }
+            ),
+        })
+    }
+
     /// Reads every message of `topic`, optionally within `[start, end]` of log time,
     /// decoded as `M`, in log-time order. Uses the chunk indexes when the file has them.
     pub fn read_topic<M: WireMessage>(

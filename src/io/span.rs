@@ -157,9 +157,14 @@ impl Span {
         (self.start_ns..self.end_ns).contains(&log_time_ns)
     }
 
-    /// Whether the span keeps everything.
-    pub fn is_all(&self) -> bool {
-        *self == Span::ALL
+    /// The start bound, `None` when the span is open there.
+    pub fn start(&self) -> Option<u64> {
+        (self.start_ns > 0).then_some(self.start_ns)
+    }
+
+    /// The end bound (excluded), `None` when the span is open there.
+    pub fn end(&self) -> Option<u64> {
+        (self.end_ns < u64::MAX).then_some(self.end_ns)
     }
 }
 

@@ -146,14 +146,7 @@ pub fn cut(
     output: &Path,
     show_progress: bool,
 ) -> Result<CutSummary> {
-    let present = log.topics()?;
-    if let Some(missing) = topics.iter().find(|t| !present.contains(*t)) {
-        return Err(Error::MissingTopic {
-            path: log.path().to_path_buf(),
-            topic: missing.clone(),
-            hint: format!("the log's topics: {}", list(&present)),
-        });
-    }
+    let present = log.require_topics(topics)?;
     let wanted: HashSet<&str> = topics.iter().map(String::as_str).collect();
     let keep = |c: &mcap::Channel<'_>| wanted.is_empty() || wanted.contains(c.topic.as_str());
     let copy = LogCopy::create(log, output, side_records(log)?, WriterOptions::default())?;
@@ -177,8 +170,8 @@ pub fn cut(
         input: log.path().display().to_string(),
         output: output.display().to_string(),
         topics: kept_topics,
-        start: (span.start_ns > 0).then(|| time_text(span.start_ns)),
-        end: (span.end_ns < u64::MAX).then(|| time_text(span.end_ns)),
+        start: span.start().map(time_text),
+        end: span.end().map(time_text),
         messages_read: copied.read,
         messages_kept: counts.messages,
         first_kept: Some(time_text(first)),
@@ -222,14 +215,10 @@ fn nothing_kept(
     } else {
         list(topics)
     };
-    let from = match span.start_ns {
-        0 => "the start".to_string(),
-        t => time_text(t),
-    };
-    let to = match span.end_ns {
-        u64::MAX => "the end".to_string(),
-        t => format!("before {}", time_text(t)),
-    };
+    let from = span.start().map_or("the start".to_string(), time_text);
+    let to = span.end().map_or("the end".to_string(), |t| {
+        format!("before {}", time_text(t))
+    });
     Error::Config {
         field: "--start/--end".into(),
         reason: format!(

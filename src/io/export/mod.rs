@@ -521,22 +521,7 @@ struct Selection<'a> {
 impl<'a> Selection<'a> {
     fn new(log: &'a LogFile, options: &'a ExportOptions) -> Result<Self> {
         let asked: BTreeSet<String> = options.topics.iter().cloned().collect();
-        if !asked.is_empty() {
-            let present = log.topics()?;
-            let unknown: Vec<&String> = asked.iter().filter(|t| !present.contains(*t)).collect();
-            if !unknown.is_empty() {
-                let names: Vec<&str> = present.iter().map(String::as_str).collect();
-                return Err(Error::MissingTopic {
-                    path: log.path().to_path_buf(),
-                    topic: unknown
-                        .iter()
-                        .map(|t| t.as_str())
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                    hint: format!("--topics asked for it; the log has {}", names.join(", ")),
-                });
-            }
-        }
+        log.require_topics(&options.topics)?;
         Ok(Selection {
             log,
             options,
@@ -762,8 +747,8 @@ pub fn export(
         log: log.path().display().to_string(),
         format: options.format,
         time_columns: TIME_COLUMNS.iter().map(|s| s.to_string()).collect(),
-        start_ns: (span.start_ns > 0).then_some(span.start_ns),
-        end_ns: (span.end_ns < u64::MAX).then_some(span.end_ns),
+        start_ns: span.start(),
+        end_ns: span.end(),
         tables: selection
             .tables
             .iter()
