@@ -40,7 +40,7 @@ pub fn run(args: &Args) -> Result<()> {
     let pool = pipeline::thread_pool(common.threads)?;
     let fitted = pool.install(|| {
         let flight = Flight::open_with(&common.flight, common.read_policy())?;
-        pipeline::calibrate(&flight, &config, common.gyro_box, common.camera)
+        pipeline::calibrate_boxes(&flight, &config, common.gyro_box, common.camera)
     })?;
     let text = serde_json::to_string_pretty(&fitted.config).map_err(|e| Error::Config {
         field: "output".into(),

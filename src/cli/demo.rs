@@ -83,7 +83,7 @@ pub fn run_demo(args: &Args) -> Result<()> {
         common: FlightArgs {
             flight: flight.clone(),
             config: None,
-            gyro_box: GyroBoxId::A,
+            gyro_box: GyroBoxId::A.into(),
             camera: CameraChoice::Zero,
             threads: None,
             json: false,

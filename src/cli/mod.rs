@@ -8,10 +8,10 @@ use clap::{Parser, Subcommand};
 use crate::error::Result;
 use crate::io::reader::ReadPolicy;
 use crate::io::span::TimeBound;
-use crate::io::topics::GyroBoxId;
-use crate::pipeline::{CameraChoice, ReconstructConfig};
+use crate::pipeline::{CameraChoice, GyroChoice, ReconstructConfig};
 
 pub mod allan;
+pub mod boxes;
 pub mod calibrate;
 pub mod cut;
 pub mod demo;
@@ -66,6 +66,9 @@ pub enum Command {
     /// Check a log: CRCs, summary and indexes, messages against their schemas, and what
     /// `reconstruct` needs.
     Doctor(doctor::Args),
+    /// Box A against box B: the difference of their camera-frame rates, its Allan
+    /// deviation and what the motion leaves in it (no star camera needed).
+    Boxes(boxes::Args),
 }
 
 /// The messages a log tool (`export`, `cut`) keeps: some topics and a span of log time.
@@ -92,9 +95,9 @@ pub struct FlightArgs {
     /// its `calibrate` section sets the fit).
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Gyro box.
+    /// Gyro box: A, B, or both (fused by their noise into one reconstruction).
     #[arg(long, default_value = "A")]
-    pub gyro_box: GyroBoxId,
+    pub gyro_box: GyroChoice,
     /// Star camera(s): 0, 1 or both.
     #[arg(long, default_value = "0")]
     pub camera: CameraChoice,
@@ -153,5 +156,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Cut(args) => cut::run(&args),
         Command::Metadata(args) => metadata::run(&args),
         Command::Doctor(args) => doctor::run(&args),
+        Command::Boxes(args) => boxes::run(&args),
     }
 }

@@ -53,7 +53,7 @@ pub fn run(args: &Args) -> Result<()> {
             return pipeline::write_reconstruction(&flight, &options, &args.output, started);
         }
         let config = config.with_fit(&args.fit);
-        let fitted = pipeline::calibrate(&flight, &config, common.gyro_box, common.camera)?;
+        let fitted = pipeline::calibrate_boxes(&flight, &config, common.gyro_box, common.camera)?;
         if !common.json {
             eprint!("{}", crate::cli::calibrate::summary_text(&fitted.report));
         }

@@ -48,6 +48,7 @@
 pub mod combine;
 pub mod config;
 pub mod error;
+pub mod fusion;
 pub mod inputs;
 pub mod output;
 pub mod pass;

@@ -65,6 +65,59 @@ impl FromStr for CameraChoice {
     }
 }
 
+/// Which gyro boxes a reconstruction reads: one (`A`, `B`) or `both`, fused by their
+/// noise into one virtual box ([`crate::filter::fusion`]).
+#[derive(Copy, Clone, Debug, PartialEq, Eq)]
+pub enum GyroChoice {
+    One(GyroBoxId),
+    Both,
+}
+
+impl GyroChoice {
+    /// The boxes, A first.
+    pub fn boxes(self) -> &'static [GyroBoxId] {
+        match self {
+            GyroChoice::One(GyroBoxId::A) => &[GyroBoxId::A],
+            GyroChoice::One(GyroBoxId::B) => &[GyroBoxId::B],
+            GyroChoice::Both => &[GyroBoxId::A, GyroBoxId::B],
+        }
+    }
+
+    /// The box whose sample times and lag the reconstruction keeps (A for both).
+    pub fn reference(self) -> GyroBoxId {
+        self.boxes()[0]
+    }
+}
+
+impl From<GyroBoxId> for GyroChoice {
+    fn from(id: GyroBoxId) -> Self {
+        GyroChoice::One(id)
+    }
+}
+
+impl fmt::Display for GyroChoice {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            GyroChoice::One(id) => write!(f, "{id}"),
+            GyroChoice::Both => f.write_str("both"),
+        }
+    }
+}
+
+impl FromStr for GyroChoice {
+    type Err = String;
+
+    fn from_str(s: &str) -> std::result::Result<Self, String> {
+        match s {
+            "both" => Ok(GyroChoice::Both),
+            other => other
+                .parse::<GyroBoxId>()
+                .map(GyroChoice::One)
+                .map_err(|_| format!("`{other}` is not a gyro box choice: A, B or both")),
+        }
+    }
+}
+
 /// What a calibration may fit beside the six angles.
 #[derive(Copy, Clone, Debug, PartialEq, Eq)]
 pub enum FitExtra {

@@ -230,40 +230,62 @@ impl Flight {
         sources: &[CameraSource],
         range: (Timestamp, Timestamp),
     ) -> Result<(Vec<GyroSample>, Vec<StarCameraSolution>)> {
-        let mut topic_list = vec![gyro_topic];
+        let (mut gyro, fixes) = self.read_batch_of(&[gyro_topic], sources, range)?;
+        Ok((gyro.remove(0), fixes))
+    }
+
+    /// [`read_batch`](Self::read_batch) of several gyro topics: each one's samples, in the
+    /// order of `gyro_topics`.
+    pub fn read_batch_of(
+        &self,
+        gyro_topics: &[&str],
+        sources: &[CameraSource],
+        range: (Timestamp, Timestamp),
+    ) -> Result<(Vec<Vec<GyroSample>>, Vec<StarCameraSolution>)> {
+        let boxes = gyro_topics.len();
+        let mut topic_list = gyro_topics.to_vec();
         topic_list.extend(sources.iter().map(|s| s.topic.as_str()));
         let path = self.path();
         let read = self
             .log
             .read_topics_parallel(&topic_list, range, |i, t, data| {
-                Ok(if i == 0 {
-                    let m = decode::<GyroRatesMsg>(path, gyro_topic, t, data)?;
-                    BatchMessage::Gyro(convert::gyro_sample(path, gyro_topic, t, &m)?)
+                Ok(if i < boxes {
+                    let m = decode::<GyroRatesMsg>(path, topic_list[i], t, data)?;
+                    BatchMessage::Gyro(convert::gyro_sample(path, topic_list[i], t, &m)?)
                 } else {
                     let m = decode::<StarCameraSolutionMsg>(path, topic_list[i], t, data)?;
                     BatchMessage::Solution(Box::new(m))
                 })
             })?;
         let Some(mut lists) = read else {
-            let mut gyro = self
-                .log
-                .read_topic::<GyroRatesMsg>(gyro_topic, Some(range))?
-                .into_iter()
-                .map(|s| convert::gyro_sample(path, gyro_topic, s.log_time, &s.message))
-                .collect::<Result<_>>()?;
-            once_per_time_gyro(path, gyro_topic, &mut gyro)?;
+            let mut all = Vec::new();
+            for topic in gyro_topics {
+                let mut gyro = self
+                    .log
+                    .read_topic::<GyroRatesMsg>(topic, Some(range))?
+                    .into_iter()
+                    .map(|s| convert::gyro_sample(path, topic, s.log_time, &s.message))
+                    .collect::<Result<_>>()?;
+                once_per_time_gyro(path, topic, &mut gyro)?;
+                all.push(gyro);
+            }
             let fixes = self.read_solutions(sources, Some(range))?;
-            return Ok((gyro, fixes));
+            return Ok((all, fixes));
         };
-        let mut gyro = std::mem::take(&mut lists[0])
-            .into_iter()
-            .filter_map(|s| match s.message {
-                BatchMessage::Gyro(sample) => Some(sample),
-                BatchMessage::Solution(_) => None,
-            })
-            .collect();
+        let mut all = Vec::new();
+        for (topic, list) in gyro_topics.iter().zip(lists.iter_mut()) {
+            let mut gyro = std::mem::take(list)
+                .into_iter()
+                .filter_map(|s| match s.message {
+                    BatchMessage::Gyro(sample) => Some(sample),
+                    BatchMessage::Solution(_) => None,
+                })
+                .collect();
+            once_per_time_gyro(path, topic, &mut gyro)?;
+            all.push(gyro);
+        }
         let mut fixes = Vec::new();
-        for (source, list) in sources.iter().zip(lists.into_iter().skip(1)) {
+        for (source, list) in sources.iter().zip(lists.into_iter().skip(boxes)) {
             for s in list {
                 if let BatchMessage::Solution(m) = s.message {
                     let stamped = Stamped {
@@ -275,9 +297,8 @@ impl Flight {
                 }
             }
         }
-        once_per_time_gyro(path, gyro_topic, &mut gyro)?;
         once_per_time_solutions(path, sources, &mut fixes)?;
-        Ok((gyro, fixes))
+        Ok((all, fixes))
     }
 }
 

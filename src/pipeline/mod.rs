@@ -23,7 +23,9 @@
 //! - [`progress`]: the progress bar of long steps.
 
 pub mod allan;
+pub mod boxes;
 pub mod calibrate;
+pub mod calibrate_joint;
 pub mod config;
 pub mod cut;
 pub mod doctor;
@@ -40,7 +42,8 @@ pub mod simulate;
 
 pub use crate::calib::CalibrationReport;
 pub use calibrate::{Fitted, calibrate};
-pub use config::{CameraChoice, FitExtra, ReconstructConfig, ResolvedBox, resolve_box};
+pub use calibrate_joint::calibrate_boxes;
+pub use config::{CameraChoice, FitExtra, GyroChoice, ReconstructConfig, ResolvedBox, resolve_box};
 pub use flight::Flight;
 pub use reconstruct::{ReconstructOptions, Summary, reconstruct, reconstruct_in_memory};
 pub use reconstruction_log::write_reconstruction;

@@ -22,14 +22,17 @@ use serde::Serialize;
 
 use crate::calib::white_level::{WhiteLevel, WhiteLevelEstimator};
 use crate::error::{Error, Result};
+use crate::filter::fusion::Fusion;
 use crate::filter::{
     FilterConfig, FilterError, GyroModel, GyroSample, Reconstruction, Segment, StarCameraSolution,
     reconstruct_segment, segments,
 };
 use crate::io::topics::GyroBoxId;
 use crate::model::time::Timestamp;
-use crate::pipeline::config::{CameraChoice, ReconstructConfig, ResolvedBox, resolve_box_in};
-use crate::pipeline::flight::Flight;
+use crate::pipeline::config::{
+    CameraChoice, GyroChoice, ReconstructConfig, ResolvedBox, resolve_box_in,
+};
+use crate::pipeline::flight::{CameraSource, Flight};
 use crate::pipeline::progress::Progress;
 
 /// What a reconstruction runs with, checked: built from a config and the command's
@@ -40,8 +43,8 @@ pub struct ReconstructOptions {
     pub config: ReconstructConfig,
     /// The file the config came from, if any (recorded as an input).
     pub config_path: Option<PathBuf>,
-    /// The gyro box.
-    pub gyro_box: GyroBoxId,
+    /// The gyro box, or both.
+    pub gyro_box: GyroChoice,
     /// The star camera(s).
     pub camera: CameraChoice,
     /// The forward, backward and bias streams at every sample, not decimated.
@@ -53,10 +56,11 @@ impl ReconstructOptions {
     pub fn new(
         config: ReconstructConfig,
         config_path: Option<PathBuf>,
-        gyro_box: GyroBoxId,
+        gyro_box: impl Into<GyroChoice>,
         camera: CameraChoice,
         full_rate: bool,
     ) -> Result<Self> {
+        let gyro_box = gyro_box.into();
         config.filter.validate()?;
         Ok(ReconstructOptions {
             config,
@@ -100,6 +104,8 @@ pub struct Summary {
     pub solution_duplicates: u64,
     /// Solutions before the first gyro sample or after the last, not used.
     pub solutions_outside_gyro_span: u64,
+    /// With both boxes: samples of box A alone (box B had no reading about them).
+    pub one_box_samples: u64,
     pub timing: Timing,
     /// With --calibrate: the fit's iterations, cost and termination.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -149,12 +155,14 @@ pub struct Timing {
 pub struct Run {
     /// The counts and times.
     pub summary: Summary,
-    /// The box's model as the filter ran it.
+    /// The box's model as the filter ran it (box A's with both boxes).
     pub resolved: ResolvedBox,
+    /// With both boxes: box B's model, and how the two were combined.
+    pub second: Option<(ResolvedBox, Fusion)>,
     /// The filter's settings as run.
     pub filter_config: FilterConfig,
-    /// The box's gyro white levels measured from its readings (None: too few).
-    pub white_level: Option<WhiteLevel>,
+    /// Each box's gyro white levels measured from its readings (None: too few).
+    pub white_levels: Vec<(GyroBoxId, Option<WhiteLevel>)>,
 }
 
 fn filter_error(path: &Path, e: FilterError) -> Error {
@@ -185,11 +193,36 @@ pub fn reconstruct(
     consume: &mut dyn FnMut(Reconstruction) -> Result<()>,
 ) -> Result<Run> {
     let config = &options.config;
-    let (resolved, model) = resolve_box_in(flight, config, options.gyro_box)?;
-    let gyro_topic = flight.gyro_topic(options.gyro_box)?;
+    let boxes = options.gyro_box.boxes();
+    let mut resolved_boxes = Vec::new();
+    for &id in boxes {
+        resolved_boxes.push(resolve_box_in(flight, config, id)?);
+    }
+    let fusion = match resolved_boxes.as_slice() {
+        [(_, a), (_, b)] => Some(Fusion::new(a, b)?),
+        _ => None,
+    };
+    let model = fusion.map_or(resolved_boxes[0].1, |f| f.model);
+    let gyro_topics = boxes
+        .iter()
+        .map(|&id| flight.gyro_topic(id))
+        .collect::<Result<Vec<_>>>()?;
+    let gyro_topic = gyro_topics[0];
     let sources = flight.camera_sources(config, options.camera)?;
     let filter_config = options.filter_config();
     let audit = flight.audit_time(gyro_topic, &sources, filter_config.gap_limit_s)?;
+    let mut other_gyro = (0, 0);
+    for topic in &gyro_topics[1..] {
+        let other = flight.audit_time(topic, &[], filter_config.gap_limit_s)?;
+        other_gyro.0 += other.gyro.out_of_order;
+        other_gyro.1 += other.gyro.duplicates;
+    }
+    let reader = BatchReader {
+        flight,
+        topics: &gyro_topics,
+        sources: &sources,
+        fusion: fusion.as_ref(),
+    };
     let mut timing = Timing {
         read_s: started.elapsed().as_secs_f64(),
         ..Timing::default()
@@ -205,8 +238,8 @@ pub fn reconstruct(
         None => vec![Segment::WHOLE],
     };
     let mut summary = Summary {
-        gyro_out_of_order: audit.gyro.out_of_order,
-        gyro_duplicates: audit.gyro.duplicates,
+        gyro_out_of_order: audit.gyro.out_of_order + other_gyro.0,
+        gyro_duplicates: audit.gyro.duplicates + other_gyro.1,
         solutions_out_of_order: audit.events.iter().map(|c| c.out_of_order).sum(),
         solution_duplicates: audit.events.iter().map(|c| c.duplicates).sum(),
         solutions_outside_gyro_span: audit.outside_gyro_span.len() as u64,
@@ -220,7 +253,8 @@ pub fn reconstruct(
     // What the last batch read of this batch's span (its margins overlap): the end of
     // the last read, and the samples and solutions from this batch's start.
     let mut carried: Option<(Timestamp, Vec<GyroSample>, Vec<StarCameraSolution>)> = None;
-    let mut white_level = WhiteLevelEstimator::new();
+    let mut white_levels: Vec<WhiteLevelEstimator> =
+        boxes.iter().map(|_| WhiteLevelEstimator::new()).collect();
     for (g, group) in groups.iter().enumerate() {
         let reading = Instant::now();
         // The batch's span, each chunk read once; the first batch from the start of the
@@ -242,14 +276,20 @@ pub fn reconstruct(
             // times ≤ read_to < all the new ones).
             Some((read_to, mut gyro, mut fixes)) if read_to < to => {
                 let rest = (Timestamp::from_nanos(read_to.as_nanos() + 1), to);
-                let (more_gyro, more_fixes) = flight.read_batch(gyro_topic, &sources, rest)?;
-                gyro.extend(more_gyro);
-                fixes.extend(more_fixes);
+                let more = reader.read(rest)?;
+                summary.one_box_samples += more.one_box as u64;
+                more.add_white_levels(&mut white_levels);
+                gyro.extend(more.gyro);
+                fixes.extend(more.fixes);
                 (gyro, fixes)
             }
-            _ => flight.read_batch(gyro_topic, &sources, (from, to))?,
+            _ => {
+                let read = reader.read((from, to))?;
+                summary.one_box_samples += read.one_box as u64;
+                read.add_white_levels(&mut white_levels);
+                (read.gyro, read.fixes)
+            }
         };
-        white_level.add(&gyro);
         // Each solution counted by one batch: the one whose cores hold it (the first
         // batch also those before, the last those after).
         let own_from = if first_batch { from } else { group[0].core.0 };
@@ -318,13 +358,105 @@ pub fn reconstruct(
             summary.solutions
         );
     }
+    if summary.one_box_samples > 0 {
+        eprintln!(
+            "note: {}: {} of {} samples had box A's reading alone (box B had none about them): the filter's noise model, the two boxes', understates theirs",
+            flight.path().display(),
+            summary.one_box_samples,
+            summary.samples
+        );
+    }
     summary.timing = timing;
+    let mut resolved_boxes = resolved_boxes.into_iter().map(|(r, _)| r);
+    let resolved = resolved_boxes.next().expect("one box at least");
     Ok(Run {
         summary,
         resolved,
+        second: resolved_boxes.next().zip(fusion),
         filter_config,
-        white_level: white_level.finish(),
+        white_levels: boxes
+            .iter()
+            .copied()
+            .zip(white_levels.into_iter().map(WhiteLevelEstimator::finish))
+            .collect(),
     })
+}
+
+/// Box B's readings are read this far beyond a batch's span, so that box A's samples at
+/// its ends are fused as every other (and the same whatever the batches), ns.
+const SECOND_BOX_EDGE_NS: u64 = 1_000_000_000;
+
+/// Reads a batch's span: the reference box's samples (with two boxes, the fused ones)
+/// and the solutions.
+struct BatchReader<'a> {
+    flight: &'a Flight,
+    topics: &'a [&'static str],
+    sources: &'a [CameraSource],
+    fusion: Option<&'a Fusion>,
+}
+
+/// What [`BatchReader::read`] read.
+struct BatchRead {
+    /// The samples the filter reads.
+    gyro: Vec<GyroSample>,
+    fixes: Vec<StarCameraSolution>,
+    /// With two boxes, each box's own readings within the span (for its white level;
+    /// one box's are `gyro`).
+    raw: Vec<Vec<GyroSample>>,
+    /// Fused samples of box A alone.
+    one_box: usize,
+}
+
+impl BatchRead {
+    fn add_white_levels(&self, estimators: &mut [WhiteLevelEstimator]) {
+        if self.raw.is_empty() {
+            estimators[0].add(&self.gyro);
+        }
+        for (estimator, raw) in estimators.iter_mut().zip(&self.raw) {
+            estimator.add(raw);
+        }
+    }
+}
+
+impl BatchReader<'_> {
+    fn read(&self, range: (Timestamp, Timestamp)) -> Result<BatchRead> {
+        let (mut raw, fixes) = self
+            .flight
+            .read_batch_of(self.topics, self.sources, range)?;
+        let Some(fusion) = self.fusion else {
+            return Ok(BatchRead {
+                gyro: raw.pop().expect("one box"),
+                fixes,
+                raw: Vec::new(),
+                one_box: 0,
+            });
+        };
+        // Box B a second beyond each end (log times are far from either limit).
+        let (start, end) = (range.0.as_nanos(), range.1.as_nanos());
+        let before = (
+            Timestamp::from_nanos(start.saturating_sub(SECOND_BOX_EDGE_NS)),
+            Timestamp::from_nanos(start.saturating_sub(1)),
+        );
+        let after = (
+            Timestamp::from_nanos(end.saturating_add(1)),
+            Timestamp::from_nanos(end.saturating_add(SECOND_BOX_EDGE_NS)),
+        );
+        let mut b = Vec::new();
+        if start > 0 {
+            b.extend(self.flight.read_gyro(self.topics[1], before)?);
+        }
+        b.extend_from_slice(&raw[1]);
+        if end < u64::MAX {
+            b.extend(self.flight.read_gyro(self.topics[1], after)?);
+        }
+        let fused = fusion.fuse(&raw[0], &b);
+        Ok(BatchRead {
+            gyro: fused.samples,
+            fixes,
+            one_box: fused.one_box,
+            raw: std::mem::take(&mut raw),
+        })
+    }
 }
 
 /// The segments of one batch, filtered in parallel: each result in the batch's order.

@@ -115,8 +115,29 @@ pub fn write_reconstruction(
         SOLUTION_SIGMA_SCALE_KEY.into(),
         format_f64(run.filter_config.solution_sigma_scale),
     );
-    if let Some(white) = &run.white_level {
-        let id = run.resolved.gyro_box;
+    if let Some((second, fusion)) = &run.second {
+        record.insert("gyro_box".into(), "both".into());
+        record.extend(box_keys(second));
+        record.insert(
+            FUSED_WHITE_KEY.into(),
+            format_f64(fusion.model.white_noise_rad_s_per_sqrt_hz[0]),
+        );
+        record.insert(
+            "fusion.camera_from_virtual".into(),
+            format_array(fusion.camera_from_virtual.transpose().as_slice()),
+        );
+        record.insert(
+            "fusion.weight_a".into(),
+            format_array(fusion.weight_a.transpose().as_slice()),
+        );
+        record.insert(
+            "one_box_samples".into(),
+            summary.one_box_samples.to_string(),
+        );
+    }
+    for (id, white) in &run.white_levels {
+        let Some(white) = white else { continue };
+        let id = *id;
         record.insert(
             gyro_box_key(id, MEASURED_WHITE_KEY),
             format_array(&white.density_rad_s_per_sqrt_hz),
@@ -154,6 +175,10 @@ pub const SOLUTION_SIGMA_SCALE_KEY: &str = "solution_sigma_scale";
 /// from the box's own readings ([`crate::calib::white_level`]), rad/s/√Hz per gyro.
 pub const MEASURED_WHITE_KEY: &str = "measured_white_noise_rad_s_per_sqrt_hz";
 
+/// The `reconstruction` record's key of the white density of the two boxes combined
+/// (each virtual gyro's, rad/s/√Hz; [`crate::filter::fusion`]), with `--gyro-box both`.
+pub const FUSED_WHITE_KEY: &str = "fused_white_noise_rad_s_per_sqrt_hz";
+
 /// The `reconstruction` record: which inputs, angles, gains and lag were used.
 fn reconstruction_record(
     resolved: &ResolvedBox,
@@ -162,9 +187,8 @@ fn reconstruction_record(
     solutions: usize,
 ) -> Record {
     let mut r = Record::new();
-    let id = resolved.gyro_box;
     r.insert("input".into(), input.display().to_string());
-    r.insert("gyro_box".into(), id.letter().into());
+    r.insert("gyro_box".into(), resolved.gyro_box.letter().into());
     r.insert(
         "cameras".into(),
         match camera {
@@ -174,6 +198,14 @@ fn reconstruction_record(
         },
     );
     r.insert("solutions".into(), solutions.to_string());
+    r.extend(box_keys(resolved));
+    r
+}
+
+/// A box's model as the filter ran it, under `gyro_box.X.`.
+fn box_keys(resolved: &ResolvedBox) -> Record {
+    let mut r = Record::new();
+    let id = resolved.gyro_box;
     r.insert(
         gyro_box_key(id, "misalignment_rad"),
         format_array(&resolved.geometry.misalignment.to_array()),

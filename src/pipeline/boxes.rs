@@ -1,0 +1,1 @@
+//! `boxes`: box A against box B.
