@@ -27,6 +27,9 @@ pub struct TheoryInputs {
     /// The gyro white-noise density `d` (`gyro_box.X.white_noise_rad_s_per_sqrt_hz`, or the
     /// old per-sample key at 100.16 Hz as `σ/√100.16`), rad/s/√Hz: the angle random walk.
     pub gyro_white_noise_rad_s_per_sqrt_hz: f64,
+    /// With two boxes fused (`gyro_white_noise_rad_s_per_sqrt_hz` is then their combined
+    /// density): box A's own, for appendix A of one box beside the two boxes'.
+    pub one_box_gyro_white_rad_s_per_sqrt_hz: Option<f64>,
     /// The gyro sample period, s: the log's own (median) interval.
     pub sample_period_s: f64,
     /// The star camera's σ on the sky, rad.
@@ -98,6 +101,8 @@ pub struct Theory {
     pub inputs: TheoryInputs,
     /// Appendix A over the selected throws at their own lengths, rad.
     pub white_noise_rms_rad: f64,
+    /// With two boxes: appendix A over the same throws for box A alone, rad.
+    pub one_box_white_noise_rms_rad: Option<f64>,
     /// Appendix A for one throw of the nominal length, and its leading term, rad.
     pub white_noise_nominal_rad: f64,
     pub leading_term_nominal_rad: f64,
@@ -278,11 +283,15 @@ fn theory_for(
             theory::quadrature_rms_rad(nominal_samples, sigma_theta0_rad, sigma_s_rad, sc);
         Some((bias_rad_s, linear, independent))
     });
+    let one_box_white_noise_rms_rad = inputs
+        .one_box_gyro_white_rad_s_per_sqrt_hz
+        .and_then(|d| theory::appendix_a_over_throws_rad(samples_per_throw, d * dt_s.sqrt(), sc));
     Some(Theory {
         sigma_theta0_rad,
         sigma_sc_rad: sc,
         inputs,
         white_noise_rms_rad,
+        one_box_white_noise_rms_rad,
         white_noise_nominal_rad: theory::appendix_a_rms_rad(nominal_m, sigma_theta0_rad, sc),
         leading_term_nominal_rad: theory::appendix_a_leading_rad(nominal_m, sigma_theta0_rad),
         mean_samples_per_throw: samples_per_throw.iter().sum::<usize>() as f64

@@ -309,8 +309,13 @@ fn axis_model_report(m: &crate::eval::smoother::AxisModel) -> AxisModelReport {
 
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TheoryReport {
-    /// Appendix A over the selected throws at their own lengths.
+    /// Appendix A over the selected throws at their own lengths (with two boxes fused:
+    /// their combined white density).
     pub white_noise_rms_arcsec: f64,
+    /// How many gyro boxes the reconstruction read: `one` or `both`.
+    pub boxes: &'static str,
+    /// With two boxes: appendix A over the same throws for box A alone.
+    pub one_box_white_noise_rms_arcsec: Option<f64>,
     /// Appendix A for one throw of the nominal length, and eq. 17's leading term.
     pub white_noise_nominal_arcsec: f64,
     pub leading_term_nominal_arcsec: f64,
@@ -468,6 +473,12 @@ impl Report {
             }),
             theory: e.theory.as_ref().map(|t| TheoryReport {
                 white_noise_rms_arcsec: arcsec(t.white_noise_rms_rad),
+                boxes: if t.one_box_white_noise_rms_rad.is_some() {
+                    "both"
+                } else {
+                    "one"
+                },
+                one_box_white_noise_rms_arcsec: t.one_box_white_noise_rms_rad.map(arcsec),
                 white_noise_nominal_arcsec: arcsec(t.white_noise_nominal_rad),
                 leading_term_nominal_arcsec: arcsec(t.leading_term_nominal_rad),
                 mean_samples_per_throw: t.mean_samples_per_throw,
@@ -574,8 +585,19 @@ impl Report {
             "11.7″ flight".into(),
         ]);
         if let Some(th) = &self.theory {
+            if let Some(one) = th.one_box_white_noise_rms_arcsec {
+                rows.push([
+                    "white-noise theory, box A alone".into(),
+                    format!("{one:.2}″ for these throws (appendix A of one box)"),
+                    "≈ 11″ (10.4″ exactly)".into(),
+                ]);
+            }
             rows.push([
-                "white-noise theory (appendix A)".into(),
+                if th.one_box_white_noise_rms_arcsec.is_some() {
+                    "white-noise theory, both boxes (appendix A)".into()
+                } else {
+                    "white-noise theory (appendix A)".into()
+                },
                 format!(
                     "{:.2}″ for these throws ({:.2}″ at {} s; d {:.3}″/√s, σθ0 {:.3}″ at {:.2} Hz, σsc {:.2}″)",
                     th.white_noise_rms_arcsec,
@@ -586,7 +608,11 @@ impl Report {
                     1.0 / th.sample_period_s,
                     th.sigma_sc_arcsec
                 ),
-                "≈ 11″ (10.4″ exactly)".into(),
+                if th.one_box_white_noise_rms_arcsec.is_some() {
+                    "none (the paper used box A alone)".into()
+                } else {
+                    "≈ 11″ (10.4″ exactly)".into()
+                },
             ]);
             rows.push([
                 format!(

@@ -47,7 +47,7 @@ use crate::model::time::Timestamp;
 use crate::model::units::{arcsec_to_rad, rad_to_arcsec};
 use crate::pipeline::flight::time_notes;
 use crate::pipeline::reconstruction_log::{
-    MEASURED_WHITE_KEY, RECONSTRUCTION_RECORD, SOLUTION_SIGMA_SCALE_KEY,
+    FUSED_WHITE_KEY, MEASURED_WHITE_KEY, RECONSTRUCTION_RECORD, SOLUTION_SIGMA_SCALE_KEY,
 };
 
 /// The metadata record `evaluate -o` writes the report into.
@@ -651,6 +651,14 @@ struct FilterRecord {
     measured_white: Option<[f64; 3]>,
     white: Option<f64>,
     solution_sigma_scale: Option<f64>,
+    /// The reconstruction fused both boxes (`gyro_box: both`).
+    both_boxes: bool,
+}
+
+/// The white density of two boxes' noise-weighted mean, `(d_A⁻² + d_B⁻²)^(−1/2)` (per
+/// axis, for boxes near orthogonal to the camera frame: [`crate::filter::fusion`]).
+pub fn combined_white_density(a: f64, b: f64) -> f64 {
+    (1.0 / (1.0 / (a * a) + 1.0 / (b * b))).sqrt()
 }
 
 fn filter_record(recon: &LogFile, gyro_box: GyroBoxId) -> Result<FilterRecord> {
@@ -662,13 +670,17 @@ fn filter_record(recon: &LogFile, gyro_box: GyroBoxId) -> Result<FilterRecord> {
         name: RECONSTRUCTION_RECORD,
         record: &record,
     };
-    let key = gyro_box_key(gyro_box, MEASURED_WHITE_KEY);
-    let measured_white = reader.array::<3>(&key)?;
-    if let Some(d) = measured_white
-        && !d.iter().all(|v| v.is_finite() && *v > 0.0)
-    {
-        return Err(reader.error(&key, "each density must be a finite number > 0"));
-    }
+    let both_boxes = record.get("gyro_box").is_some_and(|b| b == "both");
+    let measured = |gyro_box: GyroBoxId| -> Result<Option<[f64; 3]>> {
+        let key = gyro_box_key(gyro_box, MEASURED_WHITE_KEY);
+        let measured_white = reader.array::<3>(&key)?;
+        if let Some(d) = measured_white
+            && !d.iter().all(|v| v.is_finite() && *v > 0.0)
+        {
+            return Err(reader.error(&key, "each density must be a finite number > 0"));
+        }
+        Ok(measured_white)
+    };
     let positive = |key: String| -> Result<Option<f64>> {
         match reader.f64(&key)? {
             Some(v) if !(v.is_finite() && v > 0.0) => {
@@ -677,10 +689,25 @@ fn filter_record(recon: &LogFile, gyro_box: GyroBoxId) -> Result<FilterRecord> {
             v => Ok(v),
         }
     };
+    if both_boxes {
+        // The two boxes' measured levels combined gyro by gyro, and the fused density
+        // the filter ran with.
+        let measured_white = match (measured(GyroBoxId::A)?, measured(GyroBoxId::B)?) {
+            (Some(a), Some(b)) => Some([0, 1, 2].map(|g| combined_white_density(a[g], b[g]))),
+            _ => None,
+        };
+        return Ok(FilterRecord {
+            measured_white,
+            white: positive(FUSED_WHITE_KEY.to_string())?,
+            solution_sigma_scale: positive(SOLUTION_SIGMA_SCALE_KEY.to_string())?,
+            both_boxes,
+        });
+    }
     Ok(FilterRecord {
-        measured_white,
+        measured_white: measured(gyro_box)?,
         white: positive(gyro_box_key(gyro_box, "white_noise_rad_s_per_sqrt_hz"))?,
         solution_sigma_scale: positive(SOLUTION_SIGMA_SCALE_KEY.to_string())?,
+        both_boxes,
     })
 }
 
@@ -701,27 +728,46 @@ fn theory_inputs(
     };
     let source = format!("{}: {}", file_name(log.path()), metadata::INSTRUMENT);
     let parsed = Instrument::from_record(log.path(), metadata::INSTRUMENT, record)?;
-    let key = format!("gyro_box.{gyro_box}.white_noise_rad_s_per_sqrt_hz");
-    // The density, or the old per-sample key at 100.16 Hz (their agreement was checked
-    // when the record was read).
-    let density = match parsed.boxes.get(&gyro_box) {
-        Some(b) => b
-            .white_noise_density(&format!("gyro_box.{gyro_box}"))
-            .map_err(|reason| Error::Metadata {
-                path: log.path().to_path_buf(),
-                record: metadata::INSTRUMENT.into(),
-                key: key.clone(),
-                reason,
-            })?,
-        None => None,
+    let mut density_of = |gyro_box: GyroBoxId| -> Result<Option<f64>> {
+        let key = format!("gyro_box.{gyro_box}.white_noise_rad_s_per_sqrt_hz");
+        // The density, or the old per-sample key at 100.16 Hz (their agreement was
+        // checked when the record was read).
+        let density = match parsed.boxes.get(&gyro_box) {
+            Some(b) => b
+                .white_noise_density(&format!("gyro_box.{gyro_box}"))
+                .map_err(|reason| Error::Metadata {
+                    path: log.path().to_path_buf(),
+                    record: metadata::INSTRUMENT.into(),
+                    key: key.clone(),
+                    reason,
+                })?,
+            None => None,
+        };
+        if density.is_none() {
+            context
+                .unavailable
+                .push(format!(
+                    "theory: {source} has no `{key}` (nor the per-sample `gyro_box.{gyro_box}.white_noise_rad_s`)"
+                ));
+        }
+        Ok(density)
     };
-    let Some(white) = density else {
-        context
-            .unavailable
-            .push(format!(
-                "theory: {source} has no `{key}` (nor the per-sample `gyro_box.{gyro_box}.white_noise_rad_s`)"
-            ));
+    // Two boxes: appendix A with their combined density, beside box A's alone.
+    let gyro_box = if filter.both_boxes {
+        GyroBoxId::A
+    } else {
+        gyro_box
+    };
+    let Some(own) = density_of(gyro_box)? else {
         return Ok(None);
+    };
+    let (white, one_box) = if filter.both_boxes {
+        let Some(b) = density_of(GyroBoxId::B)? else {
+            return Ok(None);
+        };
+        (combined_white_density(own, b), Some(own))
+    } else {
+        (own, None)
     };
     let Some(dt_s) = sample_period_s(sample_times) else {
         context
@@ -757,6 +803,7 @@ fn theory_inputs(
     context.instrument_from = Some(source);
     Ok(Some(TheoryInputs {
         gyro_white_noise_rad_s_per_sqrt_hz: white,
+        one_box_gyro_white_rad_s_per_sqrt_hz: one_box,
         sample_period_s: dt_s,
         sigma_sc_rad,
         gyro_bias_random_walk_rad_s_per_sqrt_s: parsed
