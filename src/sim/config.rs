@@ -4,7 +4,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::error::Result;
-use crate::model::time::Timestamp;
+use crate::model::time::{SENSOR_RATE_HZ, Timestamp};
 use crate::sim::coarse::CoarseConfig;
 use crate::sim::gps::GpsTrackConfig;
 use crate::sim::motion::{GroundConfig, MotionConfig, RasterConfig};
@@ -93,6 +93,13 @@ pub struct GyroBoxConfig {
     /// white density and bias random walk are the simulated ones times this (1: the
     /// truth; 0.5: a record that understates the gyro noise by 2×, as EBEX's did).
     pub stated_noise_factor: f64,
+    /// The box's readout clock runs this many seconds after the master clock: its
+    /// readings are logged at t_k + offset (to the nanosecond), each the rate over
+    /// [t_k + offset, t_k+1 + offset), read as if the master clock had started `offset`
+    /// later; 0 ≤ offset < one sample period (1/100.16 Hz). 0 by default: the boxes are
+    /// read together. The 1 kHz gyro samples are shared; the slow drift, magnetic
+    /// pickup, constant bias and gaps still step with the master clock's t_k.
+    pub clock_offset_s: f64,
 }
 
 /// A span of flight time with no readings from a gyro box.
@@ -134,6 +141,7 @@ impl Default for GyroBoxConfig {
             lag_known_to_ms: 0.1,
             gaps: Vec::new(),
             stated_noise_factor: 1.0,
+            clock_offset_s: 0.0,
         }
     }
 }
@@ -250,9 +258,29 @@ impl GyroBoxConfig {
                 ));
             }
         }
+        let period_s = 1.0 / SENSOR_RATE_HZ;
+        if !(self.clock_offset_s.is_finite() && (0.0..period_s).contains(&self.clock_offset_s)) {
+            return Err(config_error(
+                format!("{prefix}.clock_offset_s"),
+                format!(
+                    "must be a finite number of seconds in [0, {period_s}) (under one sample \
+                     at {SENSOR_RATE_HZ} Hz), not {}",
+                    self.clock_offset_s
+                ),
+            ));
+        }
         self.noise.validate(&format!("{prefix}.noise"))?;
         self.readout.validate(&format!("{prefix}.readout"))?;
         Ok(())
+    }
+
+    /// [`clock_offset_s`](Self::clock_offset_s) in nanoseconds: rounded to the nearest,
+    /// and never past the master clock's shorter step (⌊1e9/100.16 Hz⌋ ns), so that a
+    /// box's read time t_k + offset never passes t_k+1.
+    pub fn clock_offset_ns(&self) -> u64 {
+        let shortest_step_ns = (1e9 / SENSOR_RATE_HZ).floor() as u64;
+        // `as` saturates: a negative or NaN offset (refused by validation) gives 0.
+        ((self.clock_offset_s * 1e9).round() as u64).min(shortest_step_ns)
     }
 
     /// Whether the box's reading at flight time `t_s` is lost in a gap.
@@ -525,6 +553,35 @@ mod tests {
             .expect_err("typo")
             .to_string();
         assert!(typo.contains("start"), "{typo}");
+    }
+
+    #[test]
+    fn clock_offsets_outside_one_sample_are_named() {
+        let config = SimConfig::preset("full-noise").expect("preset");
+        assert!(config.gyro_box_b.clock_offset_s == 0.0, "0 by default");
+        for offset_s in [-1e-3, f64::NAN, 0.02, f64::INFINITY, 1.0 / SENSOR_RATE_HZ] {
+            let mut bad = config.clone();
+            bad.gyro_box_b.clock_offset_s = offset_s;
+            let err = bad.validate().expect_err("offset refused").to_string();
+            assert!(
+                err.contains("gyro_box_b.clock_offset_s"),
+                "{offset_s}: {err}"
+            );
+        }
+        for offset_s in [0.0, 4e-3, 0.0099] {
+            let mut good = config.clone();
+            good.gyro_box_b.clock_offset_s = offset_s;
+            good.validate().expect("an offset under one sample");
+        }
+        let parsed: GyroBoxConfig =
+            serde_json::from_str(r#"{"clock_offset_s": 0.004}"#).expect("json");
+        assert_eq!(parsed.clock_offset_ns(), 4_000_000);
+        // Just under the period: clamped to the shorter master step, 9 984 025 ns.
+        let last = GyroBoxConfig {
+            clock_offset_s: 0.009_984_025_55,
+            ..GyroBoxConfig::default()
+        };
+        assert_eq!(last.clock_offset_ns(), 9_984_025);
     }
 
     #[test]
