@@ -7,7 +7,11 @@
 //!    attitude `A_k` with the GPS position and the time;
 //! 2. the true body rate over [t_k, t_k+1), `ω_k = log(A_kᵀ·A_k+1)/Δt` (conventions §2), or,
 //!    with the readout simulated, the same at 1 kHz through the box-car filter;
-//! 3. each gyro box's reading `g = k∘(M·Rᵀ·ω) + b + n` (+ magnetic pickup);
+//! 3. each gyro box's reading `g = k∘(M·Rᵀ·ω) + b + n` (+ magnetic pickup) at its own
+//!    read time t_k + δ (`clock_offset_s`, 0 by default): of the rate over
+//!    [t_k + δ, t_k+1 + δ), or, with the readout, the box-car's output once the 1 kHz
+//!    samples complete by t_k + δ are in (the boxes read in increasing δ; each 1 kHz
+//!    sample goes into every box once). Bias, drift and gaps step with t_k;
 //! 4. star-camera triggers when the sky speed is low, solutions with noise and latency;
 //! 5. coarse sensors, GPS.
 
@@ -178,6 +182,10 @@ struct BoxState {
     white: Option<Normal<f64>>,
     noise_rng: SimRng,
     readout: Option<BoxcarReadout>,
+    /// δ: how far the box's read times t_k + δ trail the master clock's, ns.
+    clock_offset_ns: u64,
+    /// Without the readout and with δ > 0: the parent at the box's next read time.
+    rotation_at_read: Option<Rotation3<f64>>,
 }
 
 impl BoxState {
@@ -220,7 +228,37 @@ impl BoxState {
             white,
             noise_rng: stream_rng(seed, Stream::GyroBoxNoise(index)),
             readout,
+            clock_offset_ns: config.clock_offset_ns(),
+            rotation_at_read: None,
         })
+    }
+
+    /// The box's read time for the master clock's `t`: t + δ.
+    fn read_time(&self, t: Timestamp) -> Timestamp {
+        Timestamp::from_nanos(t.as_nanos().saturating_add(self.clock_offset_ns))
+    }
+
+    /// The true camera rate over the box's own step [t_k + δ, t_k+1 + δ), from the
+    /// master clock's `t`, `t_next` and its rate `omega` over [t_k, t_k+1): `omega`
+    /// itself at δ = 0, else `log(A(t_k + δ)ᵀ·A(t_k+1 + δ))/Δt` (conventions §2).
+    fn rate_over_own_step(
+        &mut self,
+        parent: &Parent,
+        t: Timestamp,
+        t_next: Timestamp,
+        omega: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        if self.clock_offset_ns == 0 {
+            return *omega;
+        }
+        let (t_read, t_read_next) = (self.read_time(t), self.read_time(t_next));
+        let rotation = self
+            .rotation_at_read
+            .take()
+            .unwrap_or_else(|| parent.rotation_at(t_read));
+        let next = parent.rotation_at(t_read_next);
+        self.rotation_at_read = Some(next);
+        log_so3(&(rotation.inverse() * next)) / t_read_next.seconds_since(t_read)
     }
 
     /// The noise-free gyro-axis signal of a camera-frame rate: k∘(M·Rᵀ·ω).
@@ -285,6 +323,11 @@ pub fn draw_records(config: &SimConfig) -> Result<(Vec<DrawnBox>, FlightRecords)
         );
         t.insert(gyro_box_key(id, "gains"), format_array(&drawn.gains));
         t.insert(gyro_box_key(id, "readout_lag_s"), format_f64(drawn.lag_s));
+        // The offset as simulated, to the nanosecond (the lag is from the box's own stamps).
+        t.insert(
+            gyro_box_key(id, "clock_offset_s"),
+            format_f64(box_config.clock_offset_ns() as f64 / 1e9),
+        );
         t.insert(
             gyro_box_key(id, "constant_bias_rad_s"),
             format_array(&drawn.constant_bias_rad_s),
@@ -539,13 +582,11 @@ pub fn simulate(
         })
         .collect();
 
-    // The 1 kHz readout clock, started 0.2 s early so the filters are full at t_0.
-    let mut fast = readout_rate_hz.map(|rate_hz| {
-        let input_start = Timestamp::from_nanos(start.as_nanos().saturating_sub(200_000_000));
-        let clock = ReadoutClock::new(input_start, rate_hz);
-        let rotation = parent.rotation_at(input_start);
-        (clock, 0u64, rotation)
-    });
+    let mut fast = readout_rate_hz.map(|rate_hz| FastInput::new(&parent, start, rate_hz));
+    // The boxes read in increasing δ (A first on a tie), so that a box's readout never
+    // holds a 1 kHz sample completed after its read time.
+    let mut read_order: Vec<usize> = (0..boxes.len()).collect();
+    read_order.sort_by_key(|&i| boxes[i].clock_offset_ns);
 
     let mut rotation = parent.rotation_at(start);
     let mut previous_omega: Option<Vector3<f64>> = None;
@@ -573,26 +614,15 @@ pub fn simulate(
             sink.gps(t, &observer)?;
         }
 
-        // Gyros: the 1 kHz samples complete by t_k into the readout, then each reading.
-        if let Some((clock, next_j, fast_rotation)) = fast.as_mut() {
-            for j in clock.due(t) {
-                let (tau, tau_next) = (clock.input_time(j), clock.input_time(j + 1));
-                debug_assert_eq!(j, *next_j);
-                let next = parent.rotation_at(tau_next);
-                let fast_omega =
-                    log_so3(&(fast_rotation.inverse() * next)) / tau_next.seconds_since(tau);
-                for b in boxes.iter_mut() {
-                    let sample = b.noisy_signal(&fast_omega);
-                    if let Some(r) = b.readout.as_mut() {
-                        r.push(sample);
-                    }
-                }
-                *fast_rotation = next;
-                *next_j = j + 1;
-            }
-        }
+        // Gyros, each at its read time t_k + δ: the 1 kHz samples complete by then into
+        // every box's readout, then the box's reading. The bias parts step with t_k.
         let field_camera = magnetic_field_camera(&boxes, &pointing);
-        for b in boxes.iter_mut() {
+        for &i in &read_order {
+            let t_read = boxes[i].read_time(t);
+            if let Some(fast) = fast.as_mut() {
+                fast.feed_until(t_read, &parent, &mut boxes);
+            }
+            let b = &mut boxes[i];
             let drift = b.slow.next(&mut b.noise_rng);
             let field_gyro = b.gyro_from_camera * field_camera;
             let pickup =
@@ -605,24 +635,28 @@ pub fn simulate(
             }
             let base = match &b.readout {
                 Some(r) => r.output(),
-                None => b.noisy_signal(&omega),
+                None => {
+                    let own_omega = b.rate_over_own_step(&parent, t, t_next, &omega);
+                    b.noisy_signal(&own_omega)
+                }
             };
             let reading = [base[0] + bias[0], base[1] + bias[1], base[2] + bias[2]];
             if !reading.iter().all(|v| v.is_finite()) {
                 return Err(Error::Numeric {
                     stage: format!("gyro box {} reading", b.drawn.id),
-                    time: t,
+                    time: t_read,
                     reason: "not finite".into(),
                 });
             }
-            // A telemetry gap loses the reading only: the noise and bias went on.
+            // A telemetry gap loses the reading only: the noise and bias went on. Gaps
+            // are in the master clock's flight time.
             if b.config.in_gap(t.seconds_since(start)) {
-                sink.gyro_lost(b.drawn.id, t)?;
+                sink.gyro_lost(b.drawn.id, t_read)?;
             } else {
-                sink.gyro(b.drawn.id, t, reading)?;
+                sink.gyro(b.drawn.id, t_read, reading)?;
             }
             if k.is_multiple_of(config.output.truth_bias_every_samples) {
-                sink.truth_bias(b.drawn.id, t, bias)?;
+                sink.truth_bias(b.drawn.id, t_read, bias)?;
             }
         }
 
@@ -716,6 +750,47 @@ pub fn simulate(
     Ok((summary, records))
 }
 
+/// The 1 kHz input clock every box's readout shares, and how far it has fed them.
+struct FastInput {
+    clock: ReadoutClock,
+    /// The next sample to feed, j.
+    next_j: u64,
+    /// The parent at that sample's start τ_j.
+    rotation: Rotation3<f64>,
+}
+
+impl FastInput {
+    /// The clock at `rate_hz`, started 0.2 s before `start` so the filters are full at t_0.
+    fn new(parent: &Parent, start: Timestamp, rate_hz: f64) -> Self {
+        let input_start = Timestamp::from_nanos(start.as_nanos().saturating_sub(200_000_000));
+        FastInput {
+            clock: ReadoutClock::new(input_start, rate_hz),
+            next_j: 0,
+            rotation: parent.rotation_at(input_start),
+        }
+    }
+
+    /// Feeds every box, once each, the 1 kHz samples complete by `t_read` and not fed
+    /// yet: the true rate over [τ_j, τ_j+1), through each box's geometry with its own
+    /// white noise (drawn for a box without a readout too, which discards it).
+    fn feed_until(&mut self, t_read: Timestamp, parent: &Parent, boxes: &mut [BoxState]) {
+        for j in self.clock.due(t_read) {
+            let (tau, tau_next) = (self.clock.input_time(j), self.clock.input_time(j + 1));
+            debug_assert_eq!(j, self.next_j);
+            let next = parent.rotation_at(tau_next);
+            let omega = log_so3(&(self.rotation.inverse() * next)) / tau_next.seconds_since(tau);
+            for b in boxes.iter_mut() {
+                let sample = b.noisy_signal(&omega);
+                if let Some(r) = b.readout.as_mut() {
+                    r.push(sample);
+                }
+            }
+            self.rotation = next;
+            self.next_j = j + 1;
+        }
+    }
+}
+
 /// The geomagnetic field in camera-0 axes (gauss), from the horizontal pointing: the
 /// field is fixed in the local frame, the gondola turns in it.
 fn magnetic_field_camera(boxes: &[BoxState], pointing: &HorizontalPointing) -> Vector3<f64> {
@@ -750,13 +825,31 @@ fn sun_az_el(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::kinematics::exp_so3;
     use crate::sim::config::GyroGapConfig;
+    use std::f64::consts::TAU;
 
-    /// Keeps the gyro readings and the truth attitudes, drops the rest.
+    /// Keeps the gyro readings, the true biases and the truth attitudes, drops the rest.
     #[derive(Default)]
     struct Readings {
         gyro: Vec<(GyroBoxId, Timestamp, [f64; 3])>,
+        lost: Vec<(GyroBoxId, Timestamp)>,
+        bias: Vec<(GyroBoxId, Timestamp, [f64; 3])>,
         truth: usize,
+    }
+
+    impl Readings {
+        /// One box's readings, (stamp, rates), in order.
+        fn of(&self, id: GyroBoxId) -> Vec<(Timestamp, [f64; 3])> {
+            let readings = self.gyro.iter().filter(|(box_id, _, _)| *box_id == id);
+            readings.map(|&(_, t, rate)| (t, rate)).collect()
+        }
+
+        /// One box's true-bias stamps.
+        fn bias_times(&self, id: GyroBoxId) -> Vec<Timestamp> {
+            let biases = self.bias.iter().filter(|(box_id, _, _)| *box_id == id);
+            biases.map(|&(_, t, _)| t).collect()
+        }
     }
 
     impl FlightSink for Readings {
@@ -767,11 +860,16 @@ mod tests {
         fn truth_horizontal(&mut self, _: Timestamp, _: &HorizontalPointing) -> Result<()> {
             Ok(())
         }
-        fn truth_bias(&mut self, _: GyroBoxId, _: Timestamp, _: [f64; 3]) -> Result<()> {
+        fn truth_bias(&mut self, id: GyroBoxId, t: Timestamp, bias_rad_s: [f64; 3]) -> Result<()> {
+            self.bias.push((id, t, bias_rad_s));
             Ok(())
         }
         fn gyro(&mut self, id: GyroBoxId, t: Timestamp, rate_rad_s: [f64; 3]) -> Result<()> {
             self.gyro.push((id, t, rate_rad_s));
+            Ok(())
+        }
+        fn gyro_lost(&mut self, id: GyroBoxId, t: Timestamp) -> Result<()> {
+            self.lost.push((id, t));
             Ok(())
         }
         fn gps(&mut self, _: Timestamp, _: &Observer) -> Result<()> {
@@ -789,9 +887,153 @@ mod tests {
     }
 
     fn run(config: &SimConfig) -> Readings {
+        run_with(config, SimInputs::default())
+    }
+
+    fn run_with(config: &SimConfig, inputs: SimInputs) -> Readings {
         let mut sink = Readings::default();
-        simulate(config, SimInputs::default(), &mut sink, &mut |_, _| {}).expect("simulate");
+        simulate(config, inputs, &mut sink, &mut |_, _| {}).expect("simulate");
         sink
+    }
+
+    /// A parent nodding about a fixed axis, θ = 1°·sin(2π·0.5 Hz·(t − t₀)), recorded
+    /// every 5 ms from t₀ = `start` − 1 s to 1 s past `duration_s`: fixed in absolute
+    /// time, whatever a flight's start, and its rate (up to 3.1°/s) moves by up to
+    /// 0.04°/s = 7e-4 rad/s in 4 ms.
+    fn nodding_parent(start: Timestamp, duration_s: f64) -> RecordedAttitude {
+        let equatorial_from_base = Attitude::new(1.0, -0.6, 0.2).equatorial_from_camera();
+        let axis = Vector3::new(0.3, -0.5, 1.0).normalize();
+        let first = start.offset_by_s(-1.0).expect("after the epoch");
+        let count = ((duration_s + 2.0) * 200.0) as u64 + 1;
+        let samples: Vec<(Timestamp, Attitude)> = (0..count)
+            .map(|i| {
+                let t = Timestamp::from_nanos(first.as_nanos() + i * 5_000_000);
+                let angle_rad = deg_to_rad(1.0) * (TAU * 0.5 * t.seconds_since(first)).sin();
+                let rotation = equatorial_from_base * exp_so3(&(axis * angle_rad));
+                (t, Attitude::from_equatorial_from_camera(&rotation))
+            })
+            .collect();
+        RecordedAttitude::new(&samples, 0.0).expect("recorded parent")
+    }
+
+    /// Two identical noise-free boxes (the white-noise preset without its noise:
+    /// identity geometry, unit gains, no bias), B read `offset_s` after the master
+    /// clock; 5 s, no cameras.
+    fn noise_free_config(readout: bool, offset_s: f64) -> SimConfig {
+        let mut config = SimConfig::preset("white-noise").expect("preset");
+        config.duration_s = 5.0;
+        config.star_cameras = 0;
+        for b in [&mut config.gyro_box_a, &mut config.gyro_box_b] {
+            b.noise.white_enabled = false;
+            b.rotation_deg = Some([0.0; 3]);
+            b.misalignment_deg = Some([0.0; 3]);
+            b.readout.enabled = readout;
+        }
+        config.gyro_box_b.clock_offset_s = offset_s;
+        config
+    }
+
+    #[test]
+    fn an_offset_box_reads_what_a_master_clock_started_that_much_later_reads() {
+        const OFFSET_NS: u64 = 4_000_000;
+        for readout in [false, true] {
+            let config = noise_free_config(readout, 4e-3);
+            let start = config.start().expect("start");
+            let parent = nodding_parent(start, config.duration_s);
+            let inputs = || SimInputs {
+                parent: Some(parent.clone()),
+                triggers: None,
+            };
+            let flight = run_with(&config, inputs());
+            // Box A of a flight whose master clock starts 4 ms later.
+            let mut later = noise_free_config(readout, 0.0);
+            later.start_utc = Timestamp::from_nanos(start.as_nanos() + OFFSET_NS).to_string();
+            let later_a = run_with(&later, inputs()).of(GyroBoxId::A);
+            let (a, b) = (flight.of(GyroBoxId::A), flight.of(GyroBoxId::B));
+            assert!(a.len() == b.len() && b.len() == later_a.len() && !b.is_empty());
+            let (mut err_rad_s, mut moved_rad_s) = (0.0_f64, 0.0_f64);
+            for (((t_a, rate_a), (t_b, rate_b)), (t_later, rate_later)) in
+                a.iter().zip(&b).zip(&later_a)
+            {
+                assert_eq!(t_b.as_nanos(), t_a.as_nanos() + OFFSET_NS, "B's stamp");
+                assert_eq!(t_later, t_b, "the later clock's stamp");
+                for i in 0..3 {
+                    err_rad_s = err_rad_s.max((rate_b[i] - rate_later[i]).abs());
+                    moved_rad_s = moved_rad_s.max((rate_b[i] - rate_a[i]).abs());
+                }
+            }
+            // Equal but for the rounding of the readout's running sums, whose history
+            // differs (B's readout took 4 more 1 kHz samples before the flight)...
+            assert!(
+                err_rad_s < 1e-13,
+                "readout {readout}: B and the later clock's A differ by {err_rad_s:e} rad/s"
+            );
+            // ...while the data moved with the stamps: 4 ms of the nod is 7e-4 rad/s.
+            assert!(
+                moved_rad_s > 3e-4,
+                "readout {readout}: B differs from A by only {moved_rad_s:e} rad/s"
+            );
+            let bias_a = flight.bias_times(GyroBoxId::A);
+            let bias_b = flight.bias_times(GyroBoxId::B);
+            assert!(bias_a.len() == bias_b.len());
+            for (t_a, t_b) in bias_a.iter().zip(&bias_b) {
+                assert_eq!(t_b.as_nanos(), t_a.as_nanos() + OFFSET_NS, "B's true bias");
+            }
+        }
+        let (_, records) = draw_records(&noise_free_config(true, 4e-3)).expect("records");
+        let recorded = |id| {
+            records.truth[&gyro_box_key(id, "clock_offset_s")]
+                .parse::<f64>()
+                .expect("a number")
+        };
+        assert!(recorded(GyroBoxId::A) == 0.0 && (recorded(GyroBoxId::B) - 4e-3).abs() < 1e-15);
+    }
+
+    #[test]
+    fn an_offset_on_box_b_changes_nothing_of_box_a() {
+        let mut config = SimConfig::preset("full-noise").expect("preset");
+        config.duration_s = 10.0;
+        config.gyro_box_b.gaps = vec![GyroGapConfig {
+            start_s: 3.0,
+            duration_s: 2.0,
+        }];
+        let together = run(&config);
+        config.gyro_box_b.clock_offset_s = 4e-3;
+        let apart = run(&config);
+        let later = |t: Timestamp| Timestamp::from_nanos(t.as_nanos() + 4_000_000);
+        // A and the truth bit-identical: A never sees the 1 kHz samples B reads after it.
+        assert!(
+            apart.of(GyroBoxId::A) == together.of(GyroBoxId::A),
+            "A's readings"
+        );
+        assert_eq!(apart.truth, together.truth);
+        let biases_of_a = |r: &Readings| -> Vec<_> {
+            let biases = r.bias.iter().filter(|(id, _, _)| *id == GyroBoxId::A);
+            biases.copied().collect()
+        };
+        assert!(
+            biases_of_a(&apart) == biases_of_a(&together),
+            "A's true bias"
+        );
+        // B: the readings of the same master steps lost to the gap, every stamp 4 ms on,
+        // and other readings (other 1 kHz samples through the readout).
+        let lost = |r: &Readings| -> Vec<Timestamp> { r.lost.iter().map(|&(_, t)| t).collect() };
+        let lost_together = lost(&together);
+        assert!(
+            (199..=201).contains(&lost_together.len()),
+            "{lost_together:?}"
+        );
+        assert!(lost(&apart) == lost_together.into_iter().map(later).collect::<Vec<_>>());
+        let (b_together, b_apart) = (together.of(GyroBoxId::B), apart.of(GyroBoxId::B));
+        assert_eq!(b_apart.len(), b_together.len());
+        for ((t_apart, rate_apart), (t_together, rate_together)) in b_apart.iter().zip(&b_together)
+        {
+            assert_eq!(*t_apart, later(*t_together), "B's stamp");
+            assert!(
+                rate_apart != rate_together,
+                "B's reading at {t_apart} did not move"
+            );
+        }
     }
 
     #[test]
