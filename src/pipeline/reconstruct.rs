@@ -194,6 +194,10 @@ pub fn reconstruct(
 ) -> Result<Run> {
     let config = &options.config;
     let boxes = options.gyro_box.boxes();
+    let gyro_topics = boxes
+        .iter()
+        .map(|&id| flight.gyro_topic(id))
+        .collect::<Result<Vec<_>>>()?;
     let mut resolved_boxes = Vec::new();
     for &id in boxes {
         resolved_boxes.push(resolve_box_in(flight, config, id)?);
@@ -203,10 +207,6 @@ pub fn reconstruct(
         _ => None,
     };
     let model = fusion.map_or(resolved_boxes[0].1, |f| f.model);
-    let gyro_topics = boxes
-        .iter()
-        .map(|&id| flight.gyro_topic(id))
-        .collect::<Result<Vec<_>>>()?;
     let gyro_topic = gyro_topics[0];
     let sources = flight.camera_sources(config, options.camera)?;
     let filter_config = options.filter_config();

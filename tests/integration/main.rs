@@ -26,6 +26,7 @@ mod rates;
 mod realtime;
 mod reconstruct;
 mod simulate;
+mod two_boxes;
 
 /// Test support shared with the unit tests: eq. 2 fitted back to a series, on `rustfft`
 /// and the crate's Levenberg–Marquardt, which it names by the library's own path
