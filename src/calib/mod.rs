@@ -16,6 +16,8 @@
 //! - [`config`]: the settings (the one serde type);
 //! - [`white_level`]: each gyro's white-noise density from its own spectrum;
 //! - [`noise_fit`]: the filter's noise model by maximum likelihood of its innovations.
+//! - [`relative`]: box B against box A (`--gyro-box both`): the linear fit of its
+//!   matrix, its angles, gains and lag.
 //!
 //! **Why one pass per iteration.** A residual at solution i depends on the angles through
 //! the whole stretch of gyro data the pass has integrated before it, so finite
@@ -31,6 +33,8 @@ pub mod lm;
 pub mod noise_fit;
 pub mod params;
 pub mod problem;
+pub mod relative;
+pub mod relative_report;
 pub mod report;
 pub mod sensitivity;
 pub mod uncertainty;
@@ -45,4 +49,5 @@ pub use fit::{Calibration, MotionAxis, calibrate, orientation_error};
 pub use lm::Termination;
 pub use params::{BoxParams, Param};
 pub use problem::{NoiseModel, Window};
+pub use relative_report::RelativeCalibrationReport;
 pub use report::CalibrationReport;

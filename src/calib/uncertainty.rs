@@ -102,6 +102,31 @@ pub fn analyse(
     // A held parameter k off by δk (σ 1 in its prior units) moves the fit by
     // −F⁺·G·δk, G = Jᵀ·J_k (same weights): a covariance (F⁺G)(F⁺G)ᵀ to add.
     let cross = jacobian_scaled.transpose() * consider * scale;
+    analyse_information(
+        information,
+        &cross,
+        reduced_chi2,
+        report,
+        params,
+        prior_sigma,
+        thresholds,
+    )
+}
+
+/// [`analyse`] from the data's information `F` (prior-σ units, already scaled for the
+/// residuals' scatter and any double counting) and the cross term `G` with the held
+/// parameters (`Jᵀ·J_held`, same scaling): for a problem whose residuals count each datum
+/// once ([`super::relative`]). `reduced_chi2` is recorded as given.
+pub fn analyse_information(
+    information: DMatrix<f64>,
+    cross: &DMatrix<f64>,
+    reduced_chi2: f64,
+    report: &DMatrix<f64>,
+    params: &[Param],
+    prior_sigma: &[f64],
+    thresholds: &Thresholds,
+) -> Uncertainty {
+    let n = params.len();
     let eigen = SymmetricEigen::new(information.clone());
     let mut order: Vec<usize> = (0..n).collect();
     order.sort_by(|&a, &b| eigen.eigenvalues[b].total_cmp(&eigen.eigenvalues[a]));
@@ -141,7 +166,7 @@ pub fn analyse(
     let mut sigma = vec![0.0; n];
     for (i, s) in sigma.iter_mut().enumerate() {
         let mut variance = 0.0;
-        let mut shift = DVector::zeros(consider.ncols());
+        let mut shift = DVector::zeros(cross.ncols());
         for k in 0..n {
             let v = mapped[(i, k)];
             let lambda = eigen.eigenvalues[k];
@@ -177,7 +202,7 @@ pub fn analyse(
         .cholesky()
         .map(|c| {
             let inverse = c.inverse();
-            let shift = &inverse * &cross;
+            let shift = &inverse * cross;
             report * (&inverse + &shift * shift.transpose()) * report.transpose()
         })
         .unwrap_or_else(|| DMatrix::from_diagonal(&DVector::from_element(n, f64::INFINITY)));
