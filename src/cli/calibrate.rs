@@ -7,10 +7,11 @@
 
 use std::path::{Path, PathBuf};
 
+use crate::calib::RelativeCalibrationReport;
 use crate::cli::{FlightArgs, print_json};
 use crate::error::{Error, Result};
 use crate::io::writer::{refuse_inputs, write_file};
-use crate::model::units::{rad_to_arcmin, rad_to_deg};
+use crate::model::units::{rad_to_arcmin, rad_to_arcsec, rad_to_deg};
 use crate::pipeline::{self, CalibrationReport, FitExtra, Flight};
 
 /// Arguments of `gyrostar calibrate`.
@@ -48,9 +49,19 @@ pub fn run(args: &Args) -> Result<()> {
     })?;
     write_file(&args.output, (text + "\n").as_bytes(), &inputs)?;
     if common.json {
-        print_json(&fitted.report)?;
+        match &fitted.relative {
+            // Both boxes: A's report and B's, under the config's own field names.
+            Some(relative) => print_json(&serde_json::json!({
+                "calibration": fitted.report,
+                "relative_calibration": relative,
+            }))?,
+            None => print_json(&fitted.report)?,
+        }
     } else {
         print!("{}", summary_text(&fitted.report));
+        if let Some(relative) = &fitted.relative {
+            print!("{}", relative_summary_text(relative));
+        }
         println!(
             "wrote {} (a reconstruct config: `gyrostar reconstruct FLIGHT --config {}`)",
             args.output.display(),
@@ -167,5 +178,54 @@ pub fn summary_text(r: &CalibrationReport) -> String {
             ));
         }
     }
+    s
+}
+
+/// Box B's relative fit for people (stdout), after box A's summary.
+pub fn relative_summary_text(r: &RelativeCalibrationReport) -> String {
+    let mut s = format!(
+        "calibrated gyro box {} against box {} on {} blocks of {} s ({} windows of {} s, {:.2} h): residual {:.2}″/s rms (white noise expects {:.2}″/s), χ²/dof {:.3}; {} iterations ({}); read {:.1} s, fit {:.1} s\n",
+        r.gyro_box,
+        r.reference,
+        r.blocks,
+        r.block_s,
+        r.windows,
+        r.window_s,
+        r.data_span_s / 3600.0,
+        rad_to_arcsec(r.residual_rms_rad_s),
+        rad_to_arcsec(r.expected_rms_rad_s),
+        r.reduced_chi2,
+        r.iterations,
+        r.termination,
+        r.read_s,
+        r.fit_s,
+    );
+    if let (Some([lo, hi]), Some(n)) = (r.lag_searched_s, r.lag_evaluations) {
+        s.push_str(&format!(
+            "  lag searched over [{:.2}, {:.2}] ms ({n} evaluations)\n",
+            lo * 1e3,
+            hi * 1e3
+        ));
+    }
+    for p in &r.parameters {
+        let is_angle = !(p.name.starts_with('k') || p.name == "readout_lag");
+        let value = if is_angle {
+            format!(
+                "{:+.6} rad ({:+.3}′, {:+.4}°)",
+                p.value,
+                rad_to_arcmin(p.value),
+                rad_to_deg(p.value)
+            )
+        } else {
+            format!("{:.7}", p.value)
+        };
+        let sigma = match p.sigma {
+            Some(sigma) if is_angle => format!("σ {sigma:.2e} rad ({:.2}″)", rad_to_arcsec(sigma)),
+            Some(sigma) => format!("σ {sigma:.2e}"),
+            None => "not constrained by this motion".into(),
+        };
+        s.push_str(&format!("  B {:<10} {value:<40} {sigma}\n", p.name));
+    }
+    s.push_str(&format!("  {}\n", r.note));
     s
 }

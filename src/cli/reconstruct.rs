@@ -56,6 +56,9 @@ pub fn run(args: &Args) -> Result<()> {
         let fitted = pipeline::calibrate_boxes(&flight, &config, common.gyro_box, common.camera)?;
         if !common.json {
             eprint!("{}", crate::cli::calibrate::summary_text(&fitted.report));
+            if let Some(relative) = &fitted.relative {
+                eprint!("{}", crate::cli::calibrate::relative_summary_text(relative));
+            }
         }
         let options = ReconstructOptions::new(
             fitted.config,

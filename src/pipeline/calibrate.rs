@@ -14,7 +14,9 @@ use std::time::Instant;
 
 use crate::calib::noise_fit::{BiasPrior, NoiseFit, NoisePrior};
 use crate::calib::white_level::WhiteLevelEstimator;
-use crate::calib::{self, BoxParams, Calibration, CalibrationReport, NoiseModel, Window};
+use crate::calib::{
+    self, BoxParams, Calibration, CalibrationReport, NoiseModel, RelativeCalibrationReport, Window,
+};
 use crate::error::{Error, Result};
 use crate::io::instrument::BiasModelKind;
 use crate::io::topics::GyroBoxId;
@@ -30,6 +32,8 @@ pub struct Fitted {
     pub report: CalibrationReport,
     /// The input config with the fitted values as overrides and the report attached.
     pub config: ReconstructConfig,
+    /// With both boxes: the relative fit of box B against box A.
+    pub relative: Option<RelativeCalibrationReport>,
 }
 
 /// The windows of `[first, last]` to use: all of it, or `max_data_s` in windows of about
@@ -214,6 +218,7 @@ pub fn calibrate(
         calibration,
         report,
         config: out,
+        relative: None,
     })
 }
 

@@ -11,7 +11,7 @@ use std::str::FromStr;
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 
-use crate::calib::{CalibConfig, CalibrationReport};
+use crate::calib::{CalibConfig, CalibrationReport, RelativeCalibrationReport};
 use crate::error::{Error, Result};
 use crate::filter::{BiasBank, BiasModel, FilterConfig, GyroModel};
 use crate::io::config_file::ConfigText;
@@ -184,6 +184,10 @@ pub struct ReconstructConfig {
     /// report is copied into the output's `calibration` metadata record.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub calibration: Option<CalibrationReport>,
+    /// What the relative fit of box B against box A found (`calibrate --gyro-box both`,
+    /// beside the `gyro_box.B` overrides it fitted). Informational, as `calibration`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub relative_calibration: Option<RelativeCalibrationReport>,
 }
 
 impl ReconstructConfig {

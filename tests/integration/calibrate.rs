@@ -20,20 +20,31 @@ use crate::common::{gyrostar, run_ok, simulate, temp_dir, throw_stats};
 
 /// The simulator's true box A: angles, gains and lag from the `truth` record.
 fn truth_box(flight: &Path) -> BoxParams {
+    truth_box_of(flight, "A")
+}
+
+/// The simulator's true box `letter`.
+pub fn truth_box_of(flight: &Path, letter: &str) -> BoxParams {
     let log = LogFile::open(flight).expect("open");
     let truth = log.metadata("truth").expect("meta").expect("truth record");
-    let array = |k: &str| -> [f64; 3] { serde_json::from_str(&truth[k]).expect("array") };
+    let key = |q: &str| format!("gyro_box.{letter}.{q}");
+    let array = |q: &str| -> [f64; 3] { serde_json::from_str(&truth[&key(q)]).expect("array") };
     BoxParams {
-        misalignment_rad: array("gyro_box.A.misalignment_rad"),
-        rotation_rad: array("gyro_box.A.rotation_rad"),
-        gains: array("gyro_box.A.gains"),
-        readout_lag_s: truth["gyro_box.A.readout_lag_s"].parse().expect("lag"),
+        misalignment_rad: array("misalignment_rad"),
+        rotation_rad: array("rotation_rad"),
+        gains: array("gains"),
+        readout_lag_s: truth[&key("readout_lag_s")].parse().expect("lag"),
     }
 }
 
-/// The fitted box of a CALIB.json.
+/// The fitted box A of a CALIB.json.
 fn fitted_box(config: &ReconstructConfig) -> BoxParams {
-    let a = &config.gyro_box["A"];
+    fitted_box_of(config, "A")
+}
+
+/// The fitted box `letter` of a CALIB.json.
+pub fn fitted_box_of(config: &ReconstructConfig, letter: &str) -> BoxParams {
+    let a = &config.gyro_box[letter];
     BoxParams {
         misalignment_rad: a.misalignment_rad.expect("misalignment"),
         rotation_rad: a.rotation_rad.expect("rotation"),
@@ -43,7 +54,7 @@ fn fitted_box(config: &ReconstructConfig) -> BoxParams {
 }
 
 /// The true body rates at every sample (camera frame), from `/truth/attitude`.
-fn true_rates(flight: &Path) -> Vec<Vector3<f64>> {
+pub fn true_rates(flight: &Path) -> Vec<Vector3<f64>> {
     let truth = LogFile::open(flight)
         .expect("open")
         .read_topic::<AttitudeMsg>(topics::TRUTH_ATTITUDE, None)
@@ -61,7 +72,7 @@ fn true_rates(flight: &Path) -> Vec<Vector3<f64>> {
 }
 
 /// RMS over the flight of `|(C_fit·C_true⁻¹ − I)·ω|` over RMS `|ω|`, C = camera_from_gyro.
-fn orientation_error(fitted: &BoxParams, truth: &BoxParams, rates: &[Vector3<f64>]) -> f64 {
+pub fn orientation_error(fitted: &BoxParams, truth: &BoxParams, rates: &[Vector3<f64>]) -> f64 {
     let c_fit: Matrix3<f64> = fitted.camera_from_gyro().expect("regular");
     let c_true = truth.camera_from_gyro().expect("regular");
     gyrostar::calib::orientation_error(&c_fit, &c_true, rates).expect("rates")

@@ -4,6 +4,7 @@ mod bad_input_cli;
 mod bad_input_files;
 mod bad_input_time;
 mod calibrate;
+mod calibrate_joint;
 mod catalogue;
 mod cli_info;
 mod common;
