@@ -119,7 +119,10 @@ fn both_boxes_lower_the_white_noise_floor_by_about_root_two() {
         (rms_both / theory_both - 1.0).abs() < 0.15,
         "both boxes {rms_both:.2}″ vs {theory_both:.2}″"
     );
-    assert!(rms_both < 0.85 * rms_a, "both {rms_both:.2}″ vs A {rms_a:.2}″");
+    assert!(
+        rms_both < 0.85 * rms_a,
+        "both {rms_both:.2}″ vs A {rms_a:.2}″"
+    );
 
     // The record says what was fused.
     let recon = LogFile::open(&dir.path().join("both.mcap")).expect("recon");
@@ -175,7 +178,10 @@ fn both_boxes_on_a_flight_without_box_b_name_the_topic() {
         recon.to_str().expect("utf-8"),
     ]);
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(!out.status.success() && stderr.contains("A, B or both"), "{stderr}");
+    assert!(
+        !out.status.success() && stderr.contains("A, B or both"),
+        "{stderr}"
+    );
 }
 
 /// A 6 h white-noise flight (the cache's, as issue #16's tests use it), both boxes with
@@ -189,7 +195,12 @@ fn white_noise_both_boxes(key: &str, seed: &str) {
         dir.path(),
         "both",
         &flight,
-        &["--config", config.to_str().expect("utf-8"), "--gyro-box", "both"],
+        &[
+            "--config",
+            config.to_str().expect("utf-8"),
+            "--gyro-box",
+            "both",
+        ],
     );
     let rms = number(&report, "/parent_difference/rms_arcsec");
     let theory = number(&report, "/theory/white_noise_rms_arcsec");
@@ -229,7 +240,12 @@ fn full_noise_joint(key: &str, seed: &str) {
         dir.path(),
         "oracle",
         &flight,
-        &["--config", config.to_str().expect("utf-8"), "--gyro-box", "both"],
+        &[
+            "--config",
+            config.to_str().expect("utf-8"),
+            "--gyro-box",
+            "both",
+        ],
     );
     let joint = reconstruct_and_evaluate(
         dir.path(),
