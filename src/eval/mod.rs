@@ -10,11 +10,13 @@
 //! - the derivative-free searches the fits use are in [`crate::model::search`];
 //! - [`theory`]: appendix A (eqs. 16–17), eq. 18, appendix B (eq. 26);
 //! - [`allan`]: the overlapping Allan deviation (fig. 3), gap-tolerant;
+//! - [`boxes`]: box A against box B, the difference of their camera-frame rates;
 //! - [`evaluation`]: all of the above on one reconstruction;
 //! - [`report`]: the JSON report and the table beside the paper's figures;
 //! - [`plots`] and [`svg`]: the figures (figs. 3, 7–10) as hand-written SVG.
 
 pub mod allan;
+pub mod boxes;
 pub mod evaluation;
 pub mod metrics;
 pub mod plots;
