@@ -3,6 +3,7 @@
 mod bad_input_cli;
 mod bad_input_files;
 mod bad_input_time;
+mod boxes;
 mod calibrate;
 mod catalogue;
 mod cli_info;
