@@ -193,10 +193,13 @@ fn a_flight_without_box_b_is_refused_naming_the_file_and_topic() {
 /// acceptance tests share): white within 10 %, not flagged with the true geometry; B
 /// turned 0.1° perpendicular to the motion, flagged and the turn found within 20 %.
 ///
-/// Cost: the flight from the cache (≈ 90 s if this test simulates it), then two checks
-/// of ≈ 10 s each.
+/// Cost: the flight from the cache (≈ 90 s if this test simulates it: 108 s in all then),
+/// and two checks of ≈ 16 s each on 2 cores (2.16 M samples per box).
+///
+/// Measured (seed 4): true geometry white ratio 0.992/0.991/0.991, χ² 8.6, size 3.2″;
+/// B turned 0.1° about x: χ² ≈ 9·10⁴, the turn found 359.3 ± 1.2″ of 360″.
 #[test]
-#[ignore = "acceptance (#19): 6 h full-noise flight (seed 4): boxes with the true and a turned geometry, ≈ 20 s from the cache"]
+#[ignore = "acceptance (#19): 6 h full-noise flight (seed 4): boxes with the true and a turned geometry, ≈ 35 s from the cache"]
 fn six_hours_full_noise_seed_4_box_against_box() {
     let flight = six_hour_flight("full-4", "full-noise", "4", None);
     true_and_turned(&flight, "6 h full noise, seed 4");
