@@ -85,23 +85,7 @@ impl RelativeCalibrationReport {
         fit_s: f64,
     ) -> Self {
         let u = &fit.uncertainty;
-        let parameters: Vec<ParameterReport> = fit
-            .params
-            .iter()
-            .enumerate()
-            .map(|(i, p)| ParameterReport {
-                name: p.name().into(),
-                value: fit.fitted.get(*p),
-                sigma: if u.constrained[i] {
-                    finite(u.sigma[i])
-                } else {
-                    None
-                },
-                posterior_sigma: finite(u.posterior_sigma[i]),
-                prior_sigma: fit.prior_sigma[i],
-                constrained: u.constrained[i],
-            })
-            .collect();
+        let parameters = ParameterReport::list(&fit.params, &fit.fitted, u, &fit.prior_sigma);
         let sigma_of = |param: Param| {
             fit.params
                 .iter()

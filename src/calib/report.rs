@@ -28,6 +28,34 @@ pub struct ParameterReport {
     pub constrained: bool,
 }
 
+impl ParameterReport {
+    /// The parameters of a fit: each one's value, data-only σ (`None` where the data do
+    /// not constrain it), posterior σ and prior σ.
+    pub fn list(
+        params: &[super::params::Param],
+        fitted: &super::params::BoxParams,
+        u: &super::uncertainty::Uncertainty,
+        prior_sigma: &[f64],
+    ) -> Vec<ParameterReport> {
+        params
+            .iter()
+            .enumerate()
+            .map(|(i, p)| ParameterReport {
+                name: p.name().into(),
+                value: fitted.get(*p),
+                sigma: if u.constrained[i] {
+                    finite(u.sigma[i])
+                } else {
+                    None
+                },
+                posterior_sigma: finite(u.posterior_sigma[i]),
+                prior_sigma: prior_sigma[i],
+                constrained: u.constrained[i],
+            })
+            .collect()
+    }
+}
+
 /// A principal direction of the data's information.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DirectionReport {
@@ -160,23 +188,12 @@ impl CalibrationReport {
     ) -> Self {
         let u = &calibration.uncertainty;
         let names: Vec<String> = calibration.params.iter().map(|p| p.name().into()).collect();
-        let parameters: Vec<ParameterReport> = calibration
-            .params
-            .iter()
-            .enumerate()
-            .map(|(i, p)| ParameterReport {
-                name: p.name().into(),
-                value: calibration.fitted.get(*p),
-                sigma: if u.constrained[i] {
-                    finite(u.sigma[i])
-                } else {
-                    None
-                },
-                posterior_sigma: finite(u.posterior_sigma[i]),
-                prior_sigma: calibration.prior_sigma[i],
-                constrained: u.constrained[i],
-            })
-            .collect();
+        let parameters = ParameterReport::list(
+            &calibration.params,
+            &calibration.fitted,
+            u,
+            &calibration.prior_sigma,
+        );
         let sigma_of = |param: Param| {
             calibration
                 .params

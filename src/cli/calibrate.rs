@@ -106,23 +106,7 @@ pub fn summary_text(r: &CalibrationReport) -> String {
         rad_to_deg(r.first_guess.rotation_rad[2]),
     ));
     for p in &r.parameters {
-        let is_angle = !(p.name.starts_with('k') || p.name == "readout_lag");
-        let value = if is_angle {
-            format!(
-                "{:+.6} rad ({:+.3}′, {:+.4}°)",
-                p.value,
-                rad_to_arcmin(p.value),
-                rad_to_deg(p.value)
-            )
-        } else {
-            format!("{:.7}", p.value)
-        };
-        let sigma = match p.sigma {
-            Some(sigma) if is_angle => format!("σ {sigma:.2e} rad ({:.3}′)", rad_to_arcmin(sigma)),
-            Some(sigma) => format!("σ {sigma:.2e}"),
-            None => "not constrained by this motion".into(),
-        };
-        s.push_str(&format!("  {:<12} {value:<40} {sigma}\n", p.name));
+        s.push_str(&parameter_line(p, ""));
     }
     for d in &r.directions {
         let mut parts: Vec<(&String, &f64)> = d
@@ -208,24 +192,35 @@ pub fn relative_summary_text(r: &RelativeCalibrationReport) -> String {
         ));
     }
     for p in &r.parameters {
-        let is_angle = !(p.name.starts_with('k') || p.name == "readout_lag");
-        let value = if is_angle {
-            format!(
-                "{:+.6} rad ({:+.3}′, {:+.4}°)",
-                p.value,
-                rad_to_arcmin(p.value),
-                rad_to_deg(p.value)
-            )
-        } else {
-            format!("{:.7}", p.value)
-        };
-        let sigma = match p.sigma {
-            Some(sigma) if is_angle => format!("σ {sigma:.2e} rad ({:.2}″)", rad_to_arcsec(sigma)),
-            Some(sigma) => format!("σ {sigma:.2e}"),
-            None => "not constrained by this motion".into(),
-        };
-        s.push_str(&format!("  B {:<10} {value:<40} {sigma}\n", p.name));
+        s.push_str(&parameter_line(p, "B "));
     }
     s.push_str(&format!("  {}\n", r.note));
     s
+}
+
+/// One fitted parameter for people: its value (angles in rad, arcmin and degrees) and
+/// its σ (angles also in arcsec), or that the motion does not constrain it.
+fn parameter_line(p: &crate::calib::report::ParameterReport, prefix: &str) -> String {
+    let is_angle = !(p.name.starts_with('k') || p.name == "readout_lag");
+    let value = if is_angle {
+        format!(
+            "{:+.6} rad ({:+.3}′, {:+.4}°)",
+            p.value,
+            rad_to_arcmin(p.value),
+            rad_to_deg(p.value)
+        )
+    } else {
+        format!("{:.7}", p.value)
+    };
+    let sigma = match p.sigma {
+        Some(sigma) if is_angle => format!(
+            "σ {sigma:.2e} rad ({:.3}′, {:.2}″)",
+            rad_to_arcmin(sigma),
+            rad_to_arcsec(sigma)
+        ),
+        Some(sigma) => format!("σ {sigma:.2e}"),
+        None => "not constrained by this motion".into(),
+    };
+    let name = format!("{prefix}{}", p.name);
+    format!("  {name:<12} {value:<40} {sigma}\n")
 }
