@@ -3,8 +3,6 @@
 //! [`RelativeFit`] by [`RelativeCalibrationReport::new`], in the style of
 //! [`super::CalibrationReport`].
 
-use std::collections::BTreeMap;
-
 use serde::{Deserialize, Serialize};
 
 use super::params::Param;
@@ -96,20 +94,8 @@ impl RelativeCalibrationReport {
         let correlation = (0..n)
             .map(|i| (0..n).map(|j| finite(u.correlation[(i, j)])).collect())
             .collect();
-        let directions = u
-            .directions
-            .iter()
-            .map(|d| DirectionReport {
-                components: fit
-                    .params
-                    .iter()
-                    .map(|p| p.name().to_string())
-                    .zip(d.vector.iter().copied())
-                    .collect::<BTreeMap<_, _>>(),
-                sigma_fraction_of_prior: finite(d.sigma_fraction_of_prior),
-                constrained: d.constrained,
-            })
-            .collect();
+        let names: Vec<&str> = fit.params.iter().map(|p| p.name()).collect();
+        let directions = DirectionReport::list(&names, &u.directions);
         let unconstrained: Vec<String> = parameters
             .iter()
             .filter(|p| !p.constrained)

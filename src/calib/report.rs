@@ -56,6 +56,27 @@ impl ParameterReport {
     }
 }
 
+impl DirectionReport {
+    /// The principal directions of an analysis, their components named by `names`.
+    pub fn list<N: ToString>(
+        names: &[N],
+        directions: &[super::uncertainty::Direction],
+    ) -> Vec<DirectionReport> {
+        directions
+            .iter()
+            .map(|d| DirectionReport {
+                components: names
+                    .iter()
+                    .map(|n| n.to_string())
+                    .zip(d.vector.iter().copied())
+                    .collect(),
+                sigma_fraction_of_prior: finite(d.sigma_fraction_of_prior),
+                constrained: d.constrained,
+            })
+            .collect()
+    }
+}
+
 /// A principal direction of the data's information.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct DirectionReport {
@@ -209,19 +230,7 @@ impl CalibrationReport {
             })
             .collect();
         let direction_names = calibration.direction_names();
-        let directions = u
-            .directions
-            .iter()
-            .map(|d| DirectionReport {
-                components: direction_names
-                    .iter()
-                    .map(|n| n.to_string())
-                    .zip(d.vector.iter().copied())
-                    .collect(),
-                sigma_fraction_of_prior: finite(d.sigma_fraction_of_prior),
-                constrained: d.constrained,
-            })
-            .collect();
+        let directions = DirectionReport::list(&direction_names, &u.directions);
         let unconstrained: Vec<String> = parameters
             .iter()
             .filter(|p| !p.constrained)
