@@ -30,6 +30,9 @@ pub struct CalibConfig {
     /// Also fit the filter's noise model (`--fit noise`, [`super::noise_fit`]): the gyro
     /// white density, the bias process, the solutions' σ scale. Default false.
     pub fit_noise: bool,
+    /// Also fit camera 1's alignment to camera 0 (`--fit camera-alignment`,
+    /// [`super::camera_alignment`]). Default false.
+    pub fit_camera_alignment: bool,
     /// Where the fit starts. Default `closed_form`.
     pub first_guess: FirstGuessKind,
     /// Prior σ of each misalignment angle, centred on 0 (paper §5: 0.5°).
@@ -75,6 +78,7 @@ impl Default for CalibConfig {
             fit_gains: false,
             fit_readout_lag: false,
             fit_noise: false,
+            fit_camera_alignment: false,
             first_guess: FirstGuessKind::ClosedForm,
             misalignment_prior_sigma_rad: deg_to_rad(0.5),
             rotation_prior_sigma_rad: deg_to_rad(10.0),

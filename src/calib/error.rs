@@ -18,6 +18,12 @@ pub enum CalibError {
     #[error("the gyro model is singular at {what}")]
     SingularModel { what: String },
 
+    /// Too few pairs of camera-1 solutions and camera-0 attitudes to fit the alignment.
+    #[error(
+        "{pairs} camera-1 solutions with camera 0's attitude at their time ({needed} needed) to fit camera 1's alignment"
+    )]
+    TooFewPairs { pairs: usize, needed: usize },
+
     /// Too few residuals to fit the parameters (short flight, warm-up, no solutions).
     #[error(
         "{residuals} residual components after the warm-up for {params} parameters: the flight has too few star-camera solutions to calibrate (warm-up {warmup_s} s at each end of each run)"

@@ -16,6 +16,8 @@
 //! - [`config`]: the settings (the one serde type);
 //! - [`white_level`]: each gyro's white-noise density from its own spectrum;
 //! - [`noise_fit`]: the filter's noise model by maximum likelihood of its innovations.
+//! - [`camera_alignment`]: camera 1's alignment to camera 0, from its solutions against
+//!   camera 0's attitude.
 //! - [`relative`]: box B against box A (`--gyro-box both`): the linear fit of its
 //!   matrix, its angles, gains and lag.
 //!
@@ -25,6 +27,7 @@
 //! passes here propagate the sensitivities alongside the state instead, for a fraction of
 //! a pass's cost (`BENCHMARKS.md`: ~0.7 µs per sample and pass with them).
 
+pub mod camera_alignment;
 pub mod config;
 pub mod error;
 pub mod first_guess;

@@ -25,6 +25,12 @@ impl TestRng {
         lo + (hi - lo) * self.uniform()
     }
 
+    /// Standard normal (Box–Muller).
+    pub fn normal(&mut self) -> f64 {
+        let u = 1.0 - self.uniform();
+        (-2.0 * u.ln()).sqrt() * (std::f64::consts::TAU * self.uniform()).cos()
+    }
+
     /// Log-uniform in [lo, hi) (both positive).
     pub fn log_range(&mut self, lo: f64, hi: f64) -> f64 {
         (self.range(lo.ln(), hi.ln())).exp()
