@@ -12,6 +12,7 @@ use crate::cli::{FlightArgs, print_json};
 use crate::error::{Error, Result};
 use crate::io::writer::{refuse_inputs, write_file};
 use crate::model::units::{rad_to_arcmin, rad_to_arcsec, rad_to_deg};
+use crate::pipeline::camera_alignment::CameraAlignmentReport;
 use crate::pipeline::{self, CalibrationReport, FitExtra, Flight};
 
 /// Arguments of `gyrostar calibrate`.
@@ -24,7 +25,7 @@ pub struct Args {
     /// Output: a reconstruction config with the fitted angles and the report (JSON).
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Also fit these (comma-separated): gains, lag, noise (the filter's noise model: gyro white density, bias process, solutions' σ scale).
+    /// Also fit these (comma-separated): gains, lag, noise (the filter's noise model: gyro white density, bias process, solutions' σ scale), camera-alignment (camera 1's alignment to camera 0).
     #[arg(long, value_delimiter = ',')]
     pub fit: Vec<FitExtra>,
 }
@@ -49,18 +50,27 @@ pub fn run(args: &Args) -> Result<()> {
     })?;
     write_file(&args.output, (text + "\n").as_bytes(), &inputs)?;
     if common.json {
-        match &fitted.relative {
-            // Both boxes: A's report and B's, under the config's own field names.
-            Some(relative) => print_json(&serde_json::json!({
-                "calibration": fitted.report,
-                "relative_calibration": relative,
-            }))?,
-            None => print_json(&fitted.report)?,
+        if fitted.relative.is_none() && fitted.camera_alignment.is_none() {
+            print_json(&fitted.report)?;
+        } else {
+            // Both boxes or the camera alignment: each report under the config's own
+            // field name.
+            let mut reports = serde_json::json!({ "calibration": fitted.report });
+            if let Some(relative) = &fitted.relative {
+                reports["relative_calibration"] = serde_json::json!(relative);
+            }
+            if let Some(alignment) = &fitted.camera_alignment {
+                reports["camera_alignment_calibration"] = serde_json::json!(alignment);
+            }
+            print_json(&reports)?;
         }
     } else {
         print!("{}", summary_text(&fitted.report));
         if let Some(relative) = &fitted.relative {
             print!("{}", relative_summary_text(relative));
+        }
+        if let Some(alignment) = &fitted.camera_alignment {
+            print!("{}", alignment_summary_text(alignment));
         }
         println!(
             "wrote {} (a reconstruct config: `gyrostar reconstruct FLIGHT --config {}`)",
@@ -75,6 +85,39 @@ pub fn run(args: &Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The camera-alignment fit for people: the angles in degrees, σ's and the change in ″.
+pub fn alignment_summary_text(r: &CameraAlignmentReport) -> String {
+    let f = &r.fit;
+    let mut s = format!(
+        "fitted camera {}'s alignment to camera 0 on {} of its {} solutions (box {} carrying camera 0's estimate; {} left out by the gate): χ²/dof {:.3}, residual rms [{:.2}, {:.2}, {:.2}]″ about camera {}'s x, y, z; {} iterations; read {:.1} s, fit {:.1} s\n",
+        r.camera,
+        f.pairs,
+        r.solutions,
+        r.gyro_box,
+        f.rejected,
+        f.chi2 / f.dof as f64,
+        rad_to_arcsec(f.residual_rms_rad[0]),
+        rad_to_arcsec(f.residual_rms_rad[1]),
+        rad_to_arcsec(f.residual_rms_rad[2]),
+        r.camera,
+        f.iterations,
+        r.read_s,
+        r.fit_s,
+    );
+    for (i, name) in ["r1", "r2", "r3"].iter().enumerate() {
+        let change = r.change_arcsec.map_or_else(
+            || "none given".to_string(),
+            |c| format!("{:+.2}″ from the given", c[i]),
+        );
+        s.push_str(&format!(
+            "  {name} = {:.6}° ± {:.2}″ ({change})\n",
+            rad_to_deg(f.alignment_rad[i]),
+            rad_to_arcsec(f.alignment_sigma_rad[i]),
+        ));
+    }
+    s
 }
 
 /// The report for people (stdout): values in rad, arcmin and degrees.

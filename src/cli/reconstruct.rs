@@ -29,7 +29,7 @@ pub struct Args {
     /// Fit the box's orientation angles first (`gyrostar calibrate`), then reconstruct with them.
     #[arg(long)]
     pub calibrate: bool,
-    /// With --calibrate, also fit these (comma-separated): gains, lag, noise (the filter's noise model: gyro white density, bias process, solutions' σ scale).
+    /// With --calibrate, also fit these (comma-separated): gains, lag, noise (the filter's noise model: gyro white density, bias process, solutions' σ scale), camera-alignment (camera 1's alignment to camera 0).
     #[arg(long, value_delimiter = ',', requires = "calibrate")]
     pub fit: Vec<FitExtra>,
 }
@@ -58,6 +58,12 @@ pub fn run(args: &Args) -> Result<()> {
             eprint!("{}", crate::cli::calibrate::summary_text(&fitted.report));
             if let Some(relative) = &fitted.relative {
                 eprint!("{}", crate::cli::calibrate::relative_summary_text(relative));
+            }
+            if let Some(alignment) = &fitted.camera_alignment {
+                eprint!(
+                    "{}",
+                    crate::cli::calibrate::alignment_summary_text(alignment)
+                );
             }
         }
         let options = ReconstructOptions::new(

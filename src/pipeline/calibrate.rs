@@ -21,6 +21,7 @@ use crate::error::{Error, Result};
 use crate::io::instrument::BiasModelKind;
 use crate::io::topics::GyroBoxId;
 use crate::model::time::Timestamp;
+use crate::pipeline::camera_alignment::CameraAlignmentReport;
 use crate::pipeline::config::{CameraChoice, ReconstructConfig, resolve_box_in};
 use crate::pipeline::flight::Flight;
 
@@ -34,6 +35,8 @@ pub struct Fitted {
     pub config: ReconstructConfig,
     /// With both boxes: the relative fit of box B against box A.
     pub relative: Option<RelativeCalibrationReport>,
+    /// With `--fit camera-alignment`: camera 1's alignment to camera 0.
+    pub camera_alignment: Option<CameraAlignmentReport>,
 }
 
 /// The windows of `[first, last]` to use: all of it, or `max_data_s` in windows of about
@@ -219,6 +222,7 @@ pub fn calibrate(
         report,
         config: out,
         relative: None,
+        camera_alignment: None,
     })
 }
 

@@ -15,24 +15,52 @@ use std::time::Instant;
 
 use crate::calib::relative::{self, RelativeInput, RelativeSettings};
 use crate::calib::{BoxParams, RelativeCalibrationReport};
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::io::topics::GyroBoxId;
 use crate::model::time::Timestamp;
 use crate::pipeline::calibrate::{Fitted, calibrate, plan_windows};
+use crate::pipeline::camera_alignment::{fit_camera_alignment, require_aligned_camera};
 use crate::pipeline::config::{CameraChoice, GyroChoice, ReconstructConfig, resolve_box_in};
 use crate::pipeline::flight::Flight;
 
-/// What `calibrate` and `reconstruct --calibrate` do for one box or both.
+/// What `calibrate` and `reconstruct --calibrate` do for one box or both; then, with
+/// `--fit camera-alignment`, camera 1's alignment with the first box as fitted
+/// ([`crate::pipeline::camera_alignment`]), the boxes then calibrated on camera 0 alone
+/// (`camera` both or 0; 1 is refused).
 pub fn calibrate_boxes(
     flight: &Flight,
     config: &ReconstructConfig,
     boxes: GyroChoice,
     camera: CameraChoice,
 ) -> Result<Fitted> {
-    match boxes {
-        GyroChoice::One(id) => calibrate(flight, config, id, camera),
-        GyroChoice::Both => calibrate_both(flight, config, camera),
+    // Camera 0 is the alignment's reference: the box is calibrated on it alone, so that
+    // camera 1's given alignment (what the fit replaces) does not pull the box fit.
+    let camera = if config.calibrate.fit_camera_alignment {
+        if camera == CameraChoice::One {
+            return Err(Error::Config {
+                field: "--camera".into(),
+                reason: "--fit camera-alignment fits camera 1 to camera 0: the box is calibrated on camera 0 (--camera 0 or both)".into(),
+            });
+        }
+        require_aligned_camera(flight)?;
+        CameraChoice::Zero
+    } else {
+        camera
+    };
+    let mut fitted = match boxes {
+        GyroChoice::One(id) => calibrate(flight, config, id, camera)?,
+        GyroChoice::Both => calibrate_both(flight, config, camera)?,
+    };
+    if config.calibrate.fit_camera_alignment {
+        let report = fit_camera_alignment(flight, &fitted.config, boxes.boxes()[0])?;
+        fitted
+            .config
+            .camera_alignment_rad
+            .insert(report.camera, report.fit.alignment_rad);
+        fitted.config.camera_alignment_calibration = Some(report.clone());
+        fitted.camera_alignment = Some(report);
     }
+    Ok(fitted)
 }
 
 const NOISE_NOTE: &str = "--fit noise fitted box A's noise model only: box B's is left as given";

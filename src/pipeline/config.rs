@@ -21,6 +21,7 @@ use crate::io::topics::GyroBoxId;
 use crate::model::gyro::{GyroBox, GyroGeometry, MisalignmentAngles, RotationAngles};
 use crate::model::power_law::{Lorentzian, lorentzian_bank};
 use crate::model::units::arcsec_to_rad;
+use crate::pipeline::camera_alignment::CameraAlignmentReport;
 use crate::sim::noise::CORNERS_PER_DECADE as SIM_CORNERS_PER_DECADE;
 
 /// Which cameras' solutions to use: `0`, `1` or `both`.
@@ -127,6 +128,8 @@ pub enum FitExtra {
     Lag,
     /// The filter's noise model: white density, bias process, solutions' σ scale.
     Noise,
+    /// Camera 1's alignment to camera 0.
+    CameraAlignment,
 }
 
 impl FromStr for FitExtra {
@@ -137,7 +140,10 @@ impl FromStr for FitExtra {
             "gains" => Ok(FitExtra::Gains),
             "lag" => Ok(FitExtra::Lag),
             "noise" => Ok(FitExtra::Noise),
-            other => Err(format!("`{other}` cannot be fitted: gains, lag or noise")),
+            "camera-alignment" => Ok(FitExtra::CameraAlignment),
+            other => Err(format!(
+                "`{other}` cannot be fitted: gains, lag, noise or camera-alignment"
+            )),
         }
     }
 }
@@ -188,6 +194,10 @@ pub struct ReconstructConfig {
     /// beside the `gyro_box.B` overrides it fitted). Informational, as `calibration`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub relative_calibration: Option<RelativeCalibrationReport>,
+    /// What the fit of camera 1's alignment found (`--fit camera-alignment`, beside the
+    /// `camera_alignment_rad."1"` it fitted). Informational, as `calibration`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub camera_alignment_calibration: Option<CameraAlignmentReport>,
 }
 
 impl ReconstructConfig {
@@ -203,6 +213,7 @@ impl ReconstructConfig {
         out.calibrate.fit_gains |= fit.contains(&FitExtra::Gains);
         out.calibrate.fit_readout_lag |= fit.contains(&FitExtra::Lag);
         out.calibrate.fit_noise |= fit.contains(&FitExtra::Noise);
+        out.calibrate.fit_camera_alignment |= fit.contains(&FitExtra::CameraAlignment);
         out
     }
 }

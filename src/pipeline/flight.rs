@@ -398,6 +398,15 @@ pub struct CameraSource {
 }
 
 impl CameraSource {
+    /// Camera `camera`'s solutions in its own frame (not turned into camera 0's).
+    pub fn own_frame(camera: u32) -> CameraSource {
+        CameraSource {
+            camera,
+            topic: topics::star_camera_solution(camera),
+            camera0_from_camera: None,
+        }
+    }
+
     /// The message `m` as a checked solution, in camera 0's frame.
     fn solution(
         &self,

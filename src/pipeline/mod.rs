@@ -26,6 +26,7 @@ pub mod allan;
 pub mod boxes;
 pub mod calibrate;
 pub mod calibrate_joint;
+pub mod camera_alignment;
 pub mod config;
 pub mod cut;
 pub mod doctor;

@@ -153,7 +153,11 @@ pub fn write_reconstruction(
     }
     out.metadata(RECONSTRUCTION_RECORD, &record)?;
     if let Some(report) = &config.calibration {
-        out.metadata(metadata::CALIBRATION, &report.record())?;
+        let mut record = report.record();
+        if let Some(alignment) = &config.camera_alignment_calibration {
+            alignment.add_to(&mut record);
+        }
+        out.metadata(metadata::CALIBRATION, &record)?;
     }
     if !flight.instrument_record().is_empty() {
         out.metadata(metadata::INSTRUMENT, flight.instrument_record())?;
