@@ -6,6 +6,7 @@ mod bad_input_time;
 mod boxes;
 mod calibrate;
 mod calibrate_joint;
+mod camera_alignment;
 mod catalogue;
 mod cli_info;
 mod common;
