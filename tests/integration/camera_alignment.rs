@@ -202,50 +202,42 @@ fn camera_alignment_is_fitted_within_its_sigma_and_used_by_both_cameras() {
     fit_and_check(dir.path(), &flight, "both", [1.0, 15.0]);
 }
 
-#[test]
-fn camera_alignment_refuses_calibrating_the_box_on_camera_one() {
+/// `calibrate --fit camera-alignment` with `camera_args` on a 60 s white-noise flight of
+/// `star_cameras` cameras: refused, with nothing written; its stderr.
+fn refused(star_cameras: u32, camera_args: &[&str]) -> String {
     let dir = temp_dir();
     let flight = dir.path().join("flight.mcap");
+    let output = dir.path().join("c.json");
     let mut sim = SimConfig::preset("white-noise").expect("preset");
     sim.duration_s = 60.0;
+    sim.star_cameras = star_cameras;
     simulate(&sim, &flight);
-    let out = crate::common::gyrostar(&[
-        "calibrate",
-        flight.to_str().expect("utf-8"),
-        "--camera",
-        "1",
+    let mut args = vec!["calibrate", flight.to_str().expect("utf-8")];
+    args.extend(camera_args);
+    args.extend([
         "--fit",
         "camera-alignment",
         "-o",
-        dir.path().join("c.json").to_str().expect("utf-8"),
+        output.to_str().expect("utf-8"),
     ]);
+    let out = crate::common::gyrostar(&args);
     assert!(!out.status.success());
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!output.exists());
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+#[test]
+fn camera_alignment_refuses_calibrating_the_box_on_camera_one() {
+    let stderr = refused(2, &["--camera", "1"]);
     assert!(
         stderr.contains("--camera") && stderr.contains("camera 0"),
         "{stderr}"
     );
-    assert!(!dir.path().join("c.json").exists());
 }
 
 #[test]
 fn camera_alignment_needs_camera_one() {
-    let dir = temp_dir();
-    let flight = dir.path().join("flight.mcap");
-    let mut sim = SimConfig::preset("white-noise").expect("preset");
-    sim.duration_s = 600.0;
-    sim.star_cameras = 1;
-    simulate(&sim, &flight);
-    let out = crate::common::gyrostar(&[
-        "calibrate",
-        flight.to_str().expect("utf-8"),
-        "--fit",
-        "camera-alignment",
-        "-o",
-        dir.path().join("c.json").to_str().expect("utf-8"),
-    ]);
-    assert!(!out.status.success());
-    let stderr = String::from_utf8_lossy(&out.stderr);
+    let stderr = refused(1, &[]);
     assert!(stderr.contains("/star_camera/1/solution"), "{stderr}");
 }
 
