@@ -15,6 +15,7 @@
 //! [`crate::pipeline::reconstruction_log::write_reconstruction`] is the one that writes the
 //! MCAP output, [`reconstruct_in_memory`] the one that keeps it.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -24,8 +25,8 @@ use crate::calib::white_level::{WhiteLevel, WhiteLevelEstimator};
 use crate::error::{Error, Result};
 use crate::filter::fusion::Fusion;
 use crate::filter::{
-    FilterConfig, FilterError, GyroModel, GyroSample, Reconstruction, Segment, StarCameraSolution,
-    reconstruct_segment, segments,
+    FilterConfig, FilterError, GyroModel, GyroSample, Pass, Reconstruction, Segment,
+    StarCameraSolution, reconstruct_segment, segments,
 };
 use crate::io::topics::GyroBoxId;
 use crate::model::time::Timestamp;
@@ -237,6 +238,7 @@ pub fn reconstruct(
         // No summary (a truncated log): one segment, read by streaming.
         None => vec![Segment::WHOLE],
     };
+    let mut per_camera = BTreeMap::<u32, CameraCounts>::new();
     let mut summary = Summary {
         gyro_out_of_order: audit.gyro.out_of_order + other_gyro.0,
         gyro_duplicates: audit.gyro.duplicates + other_gyro.1,
@@ -324,6 +326,18 @@ pub fn reconstruct(
             summary.samples += r.averaged.len();
             summary.solutions_used += r.residuals.iter().filter(|x| !x.rejected).count();
             summary.rejected += r.residuals.iter().filter(|x| x.rejected).count();
+            for x in &r.residuals {
+                let counts = per_camera.entry(x.camera).or_default();
+                counts.solutions += 1;
+                counts.rejected += usize::from(x.rejected);
+            }
+            for x in &r.rejections {
+                let counts = per_camera.entry(x.camera).or_default();
+                match x.pass {
+                    Pass::Forward => counts.forward_rejections += 1,
+                    Pass::Backward => counts.backward_rejections += 1,
+                }
+            }
             summary.gaps += r.gaps.len();
             summary.restarts += r.gaps.iter().filter(|g| g.restarted).count();
             report(flight.path(), &r);
@@ -350,13 +364,8 @@ pub fn reconstruct(
             need: "a reconstruction needs star-camera solutions to start from".into(),
         });
     }
-    if summary.solutions >= 4 && summary.rejected * 2 > summary.solutions {
-        eprintln!(
-            "warning: {}: {} of {} solutions were rejected by the gate: the gyro orientation angles are probably not calibrated (give them in --config, or calibrate)",
-            flight.path().display(),
-            summary.rejected,
-            summary.solutions
-        );
+    if let Some(warning) = rejection_warning(&per_camera) {
+        eprintln!("warning: {}: {warning}", flight.path().display());
     }
     if summary.one_box_samples > 0 {
         eprintln!(
@@ -515,5 +524,130 @@ fn report(path: &Path, r: &Reconstruction) {
             "note: solution of camera {} at {} rejected by the {:?} gate (χ² {:.1})",
             x.camera, x.t, x.pass, x.chi2
         );
+    }
+}
+
+/// One camera's residuals: the solutions the filter had, those either pass's gate
+/// rejected, and the rejections of each pass.
+#[derive(Copy, Clone, Debug, Default, PartialEq, Eq)]
+struct CameraCounts {
+    solutions: usize,
+    rejected: usize,
+    forward_rejections: usize,
+    backward_rejections: usize,
+}
+
+/// The warning when the gate rejected more than half of the solutions, in all or of one
+/// camera (at least 4). Uncalibrated gyro angles reject every camera's alike. Two cameras
+/// whose alignment is off disagree with each other: either one camera is rejected far
+/// more often, or (cameras triggered together) each pass rejects whichever of a pair comes
+/// second, so the forward pass's rejections are mostly one camera's and the backward's
+/// the other's.
+fn rejection_warning(per_camera: &BTreeMap<u32, CameraCounts>) -> Option<String> {
+    let total = per_camera
+        .values()
+        .fold(CameraCounts::default(), |a, c| CameraCounts {
+            solutions: a.solutions + c.solutions,
+            rejected: a.rejected + c.rejected,
+            forward_rejections: a.forward_rejections + c.forward_rejections,
+            backward_rejections: a.backward_rejections + c.backward_rejections,
+        });
+    let mostly_rejected = |c: &CameraCounts| c.solutions >= 4 && c.rejected * 2 > c.solutions;
+    if !mostly_rejected(&total) && !per_camera.values().any(mostly_rejected) {
+        return None;
+    }
+    let head = format!(
+        "{} of {} solutions were rejected by the gate",
+        total.rejected, total.solutions
+    );
+    if per_camera.len() < 2 {
+        return Some(format!(
+            "{head}: the gyro orientation angles are probably not calibrated (give them in --config, or calibrate)"
+        ));
+    }
+    let counts: Vec<String> = per_camera
+        .iter()
+        .map(|(camera, c)| format!("camera {camera}: {} of {}", c.rejected, c.solutions))
+        .collect();
+    let rate = |c: &CameraCounts| c.rejected as f64 / c.solutions.max(1) as f64;
+    let (lowest, highest) = per_camera.values().fold((1.0f64, 0.0f64), |(lo, hi), c| {
+        (lo.min(rate(c)), hi.max(rate(c)))
+    });
+    // The camera with at least 3/4 of a pass's rejections (of at least 4), if any.
+    let dominant = |of: fn(&CameraCounts) -> usize, all: usize| {
+        per_camera
+            .iter()
+            .find(|(_, c)| all >= 4 && 4 * of(c) >= 3 * all)
+            .map(|(camera, _)| *camera)
+    };
+    let forward = dominant(|c| c.forward_rejections, total.forward_rejections);
+    let backward = dominant(|c| c.backward_rejections, total.backward_rejections);
+    let passes_disagree = matches!((forward, backward), (Some(f), Some(b)) if f != b);
+    let cause = if highest - lowest > 0.25 || passes_disagree {
+        "the cameras disagree: camera 1's alignment to camera 0 is probably off (calibrate --fit camera-alignment), or the gyro orientation angles are not calibrated"
+    } else {
+        "the gyro orientation angles are probably not calibrated (give them in --config, or calibrate)"
+    };
+    Some(format!("{head} ({}): {cause}", counts.join(", ")))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// `(camera, solutions, rejected)`, the rejections split evenly between the passes.
+    fn counts(list: &[(u32, usize, usize)]) -> BTreeMap<u32, CameraCounts> {
+        list.iter()
+            .map(|&(camera, solutions, rejected)| {
+                let counts = CameraCounts {
+                    solutions,
+                    rejected,
+                    forward_rejections: rejected / 2,
+                    backward_rejections: rejected - rejected / 2,
+                };
+                (camera, counts)
+            })
+            .collect()
+    }
+
+    #[test]
+    fn one_camera_mostly_rejected_blames_the_gyro_angles() {
+        let w = rejection_warning(&counts(&[(0, 100, 60)])).expect("a warning");
+        assert_eq!(
+            w,
+            "60 of 100 solutions were rejected by the gate: the gyro orientation angles are probably not calibrated (give them in --config, or calibrate)"
+        );
+        assert_eq!(rejection_warning(&counts(&[(0, 100, 50)])), None);
+        assert_eq!(rejection_warning(&counts(&[(0, 3, 3)])), None);
+    }
+
+    #[test]
+    fn two_cameras_rejected_unalike_blame_the_alignment() {
+        // Camera 1 all rejected: half of all, but all of one camera.
+        let w = rejection_warning(&counts(&[(0, 100, 0), (1, 100, 100)])).expect("a warning");
+        assert!(w.starts_with("100 of 200 solutions were rejected by the gate (camera 0: 0 of 100, camera 1: 100 of 100): the cameras disagree"), "{w}");
+        assert!(w.contains("--fit camera-alignment"), "{w}");
+        // Both alike: the gyro angles.
+        let w = rejection_warning(&counts(&[(0, 100, 70), (1, 100, 80)])).expect("a warning");
+        assert!(w.ends_with("(give them in --config, or calibrate)"), "{w}");
+        assert_eq!(
+            rejection_warning(&counts(&[(0, 100, 1), (1, 100, 2)])),
+            None
+        );
+    }
+
+    #[test]
+    fn pairs_rejected_second_in_each_pass_blame_the_alignment() {
+        // Triggered together: forward rejects camera 1's of each pair, backward camera 0's.
+        let mut c = counts(&[(0, 100, 70), (1, 100, 72)]);
+        let zero = c.get_mut(&0).expect("camera 0");
+        (zero.forward_rejections, zero.backward_rejections) = (2, 68);
+        let one = c.get_mut(&1).expect("camera 1");
+        (one.forward_rejections, one.backward_rejections) = (70, 2);
+        let w = rejection_warning(&c).expect("a warning");
+        assert!(w.contains("the cameras disagree"), "{w}");
+        // The same counts split evenly between the passes: the gyro angles.
+        let w = rejection_warning(&counts(&[(0, 100, 70), (1, 100, 72)])).expect("a warning");
+        assert!(!w.contains("the cameras disagree"), "{w}");
     }
 }

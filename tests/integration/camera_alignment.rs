@@ -26,6 +26,8 @@ struct Outcome {
     rejected: u64,
     solutions: u64,
     parent_rms_arcsec: Option<f64>,
+    /// Its stderr.
+    stderr: String,
 }
 
 fn reconstruct_with(dir: &Path, name: &str, flight: &Path, config: &Path, camera: &str) -> Outcome {
@@ -67,6 +69,7 @@ fn reconstruct_with(dir: &Path, name: &str, flight: &Path, config: &Path, camera
         parent_rms_arcsec: report
             .pointer("/parent_difference/rms_arcsec")
             .and_then(Value::as_f64),
+        stderr: String::from_utf8_lossy(&out.stderr).into_owned(),
     }
 }
 
@@ -153,6 +156,18 @@ fn fit_and_check(dir: &Path, flight: &Path, camera: &str, max_sigma_arcsec: [f64
     println!("camera 0 alone: {}", show(&camera0));
     // With the fit the two cameras agree: (almost) nothing rejected, and both cameras
     // point as well as camera 0 alone.
+    // With the instrument's alignment the cameras disagree, and the warning says so.
+    assert!(
+        !fitted_both.stderr.contains("rejected by the gate"),
+        "{}",
+        fitted_both.stderr
+    );
+    assert!(
+        given_both.stderr.contains("the cameras disagree")
+            && given_both.stderr.contains("--fit camera-alignment"),
+        "{}",
+        given_both.stderr
+    );
     let box_fit = config.calibration.as_ref().expect("the box's report");
     assert_eq!(
         box_fit.solutions as u64, camera0.solutions,
