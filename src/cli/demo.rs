@@ -73,6 +73,7 @@ pub fn run_demo(args: &Args) -> Result<()> {
         topic: topics::RECONSTRUCTION_ATTITUDE.into(),
         parent_smoothing_s: 0.5,
         triggers_from: None,
+        full_truth: false,
     })?;
 
     announce(

@@ -1,7 +1,7 @@
 //! `gyrostar simulate`: a flight into MCAP (paper §5).
 //!
 //! ```text
-//! gyrostar simulate [--preset NAME] [--config FILE.json] [--duration SECONDS] [--seed N] -o FLIGHT.mcap
+//! gyrostar simulate [--preset NAME] [--config FILE.json] [--duration SECONDS] [--seed N] [--full-truth] -o FLIGHT.mcap
 //! gyrostar simulate --preset NAME --print-config
 //! ```
 
@@ -52,6 +52,10 @@ pub struct Args {
     /// Take each camera's image times from this log's /star_camera/N/trigger channels.
     #[arg(long)]
     pub triggers_from: Option<PathBuf>,
+    /// Every truth channel at every gyro sample: /truth/gyro_bias/* (by default about
+    /// 1 Hz), /truth/horizontal and /tf (10 Hz).
+    #[arg(long)]
+    pub full_truth: bool,
 }
 
 /// Runs `gyrostar simulate`.
@@ -65,6 +69,7 @@ pub fn run(args: &Args) -> Result<()> {
         parent_topic: args.topic.clone(),
         parent_smoothing_s: args.parent_smoothing_s,
         triggers_from: args.triggers_from.clone(),
+        full_truth: args.full_truth,
     };
     let (config, sim_inputs) = request.resolve()?;
     if args.print_config {

@@ -49,6 +49,8 @@ pub struct SimRequest {
     pub parent_smoothing_s: f64,
     /// Take each camera's image times from this log's `/star_camera/N/trigger` channels.
     pub triggers_from: Option<PathBuf>,
+    /// Every truth channel at every gyro sample, over the config's rates.
+    pub full_truth: bool,
 }
 
 impl SimRequest {
@@ -133,6 +135,9 @@ fn resolve_config(args: &SimRequest) -> Result<SimConfig> {
     }
     if let Some(seed) = args.seed {
         config.seed = seed;
+    }
+    if args.full_truth {
+        config.output.full_truth();
     }
     config.validate()?;
     Ok(config)

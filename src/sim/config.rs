@@ -313,7 +313,8 @@ pub struct OutputConfig {
     pub tf_every_samples: u64,
     /// `/truth/horizontal` every this many gyro samples.
     pub horizontal_every_samples: u64,
-    /// `/truth/gyro_bias/*` every this many gyro samples (1: every sample).
+    /// `/truth/gyro_bias/*` every this many gyro samples (1: every sample). The bias
+    /// is a point sample of the true bias at that reading, not an average.
     pub truth_bias_every_samples: u64,
     /// `/gps` and `/gps/fix` rate, Hz.
     pub gps_rate_hz: f64,
@@ -321,12 +322,24 @@ pub struct OutputConfig {
     pub zstd_level: u32,
 }
 
+impl OutputConfig {
+    /// Every truth channel (`/truth/gyro_bias/*`, `/truth/horizontal`, `/tf`) at every
+    /// gyro sample (`simulate --full-truth`).
+    pub fn full_truth(&mut self) {
+        self.truth_bias_every_samples = 1;
+        self.horizontal_every_samples = 1;
+        self.tf_every_samples = 1;
+    }
+}
+
 impl Default for OutputConfig {
     fn default() -> Self {
         OutputConfig {
             tf_every_samples: 10,
             horizontal_every_samples: 10,
-            truth_bias_every_samples: 1,
+            // About 1 Hz: two full-rate bias channels were 40 % of a flight log's bytes,
+            // and what reads them (fig. 7's 200 s mean) needs no more.
+            truth_bias_every_samples: 100,
             gps_rate_hz: 1.0,
             zstd_level: 3,
         }

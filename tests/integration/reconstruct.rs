@@ -300,7 +300,9 @@ fn six_hours_of_full_noise_with_the_true_geometry_meet_the_paper() {
     let truth = f
         .read_topic::<GyroBiasTruthMsg>(topics::TRUTH_GYRO_BIAS_A, None)
         .expect("true bias");
-    let half = (100.0 * 100.16) as usize;
+    // Half of the 200 s window, in samples of the truth channel at its own rate.
+    let period_s = truth[1].log_time.seconds_since(truth[0].log_time);
+    let half = (100.0 / period_s).round() as usize;
     let mut prefix = vec![[0.0f64; 3]; truth.len() + 1];
     for (i, t) in truth.iter().enumerate() {
         for a in 0..3 {

@@ -326,3 +326,76 @@ fn a_recorded_parent_and_recorded_triggers_are_replayed() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("refusing"));
 }
+
+/// The bias truth is written about once a second by default (every 100 gyro samples,
+/// each a point sample of the true bias at that reading: the same values as at full
+/// rate), and `--full-truth` writes every truth channel at every gyro sample.
+#[test]
+fn the_bias_truth_is_written_at_1_hz_unless_full_truth_is_asked_for() {
+    use gyrostar::io::inspect::inspect;
+    use gyrostar::io::messages::GyroBiasTruthMsg;
+    let dir = temp_dir();
+    let run = |name: &str, extra: &[&str]| {
+        let path = dir.path().join(name);
+        let p = path.to_str().expect("utf-8 path").to_string();
+        let mut args = vec!["simulate", "--duration", "30", "--seed", "8", "-o", &p];
+        args.extend_from_slice(extra);
+        let out = gyrostar(&args);
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        path
+    };
+    let counts = |path: &std::path::Path| {
+        let info = inspect(&LogFile::open(path).expect("open")).expect("inspect");
+        move |topic: &str| {
+            info.channels
+                .iter()
+                .find(|c| c.topic == topic)
+                .map_or(0, |c| c.messages)
+        }
+    };
+    let default = run("default.mcap", &[]);
+    let full = run("full.mcap", &["--full-truth"]);
+    let (d, f) = (counts(&default), counts(&full));
+    let samples = d(topics::GYRO_A);
+    assert!(samples > 3000, "{samples} gyro samples in 30 s");
+    assert_eq!(f(topics::GYRO_A), samples);
+    for topic in [topics::TRUTH_GYRO_BIAS_A, topics::TRUTH_GYRO_BIAS_B] {
+        assert_eq!(d(topic), samples.div_ceil(100), "{topic} by default");
+        assert_eq!(f(topic), samples, "{topic} with --full-truth");
+    }
+    for topic in [topics::TRUTH_HORIZONTAL, topics::TF] {
+        assert_eq!(d(topic), samples.div_ceil(10), "{topic} by default");
+        assert_eq!(f(topic), samples, "{topic} with --full-truth");
+    }
+    // The decimated bias truth is the full-rate one's every 100th sample.
+    let bias = |path: &std::path::Path| {
+        LogFile::open(path)
+            .expect("open")
+            .read_topic::<GyroBiasTruthMsg>(topics::TRUTH_GYRO_BIAS_A, None)
+            .expect("bias truth")
+    };
+    let (sparse, dense) = (bias(&default), bias(&full));
+    for (k, s) in sparse.iter().enumerate() {
+        let same = &dense[100 * k];
+        assert_eq!(s.log_time, same.log_time, "bias truth {k}");
+        assert_eq!(
+            s.message.bias_rad_s, same.message.bias_rad_s,
+            "bias truth {k}"
+        );
+    }
+    // The readings themselves do not depend on what truth is written.
+    let gyro = |path: &std::path::Path| {
+        LogFile::open(path)
+            .expect("open")
+            .read_topic::<GyroRatesMsg>(topics::GYRO_A, None)
+            .expect("gyro")
+            .into_iter()
+            .map(|m| (m.log_time, m.message.rate_rad_s))
+            .collect::<Vec<_>>()
+    };
+    assert!(gyro(&default) == gyro(&full), "the readings changed");
+}
