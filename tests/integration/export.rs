@@ -31,6 +31,8 @@ fn flight(dir: &Path) -> PathBuf {
         "60",
         "--seed",
         "3",
+        // Every truth channel at every sample: the most messages of the most shapes.
+        "--full-truth",
         "-o",
         s(&path),
     ]);
