@@ -9,7 +9,7 @@ use gyrostar::model::units::rad_to_arcsec;
 use gyrostar::sim::config::SimConfig;
 use nalgebra::Vector3;
 
-use crate::common::{gyrostar, simulate, temp_dir};
+use crate::common::{gyrostar, run_ok, simulate, temp_dir};
 
 fn rotation(m: &AttitudeMsg) -> nalgebra::Rotation3<f64> {
     Attitude::new(m.ra_rad, m.dec_rad, m.roll_rad).equatorial_from_camera()
@@ -340,12 +340,7 @@ fn the_bias_truth_is_written_at_1_hz_unless_full_truth_is_asked_for() {
         let p = path.to_str().expect("utf-8 path").to_string();
         let mut args = vec!["simulate", "--duration", "30", "--seed", "8", "-o", &p];
         args.extend_from_slice(extra);
-        let out = gyrostar(&args);
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
+        run_ok(&args);
         path
     };
     let counts = |path: &std::path::Path| {
