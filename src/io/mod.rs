@@ -4,9 +4,11 @@
 //! tables of `export`, the time audit of a log's channels in file order, and `doctor`'s
 //! checks of a whole log.
 
+pub mod columns_parquet;
 pub mod config_file;
 pub mod convert;
 pub mod copy;
+pub mod detector_times;
 pub mod doctor;
 pub mod export;
 pub mod inspect;

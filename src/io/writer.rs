@@ -174,7 +174,7 @@ fn creation_error(output: &Path, e: std::io::Error) -> Error {
 
 /// Creates `output.partial` and registers it. A failure names `output` (the file the
 /// user asked for), and a missing directory says so in plain words.
-fn create_partial(output: &Path) -> Result<(PathBuf, File)> {
+pub(crate) fn create_partial(output: &Path) -> Result<(PathBuf, File)> {
     let partial = partial_path_of(output);
     let mut registry = partials();
     match File::create(&partial) {
@@ -197,7 +197,7 @@ fn deregister(registry: &mut Vec<PathBuf>, partial: &Path) {
 }
 
 /// Moves a finished `partial` into place as `output` and deregisters it.
-fn commit_partial(partial: &Path, output: &Path) -> Result<()> {
+pub(crate) fn commit_partial(partial: &Path, output: &Path) -> Result<()> {
     let mut registry = partials();
     let renamed = std::fs::rename(partial, output).map_err(|e| Error::io(output, e));
     if renamed.is_err() {

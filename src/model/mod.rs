@@ -7,6 +7,7 @@
 pub mod astro;
 pub mod attitude;
 pub mod gyro;
+pub mod interpolate;
 pub mod kinematics;
 pub mod power_law;
 pub mod search;
