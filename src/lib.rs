@@ -36,6 +36,7 @@ pub mod import;
 pub mod io;
 pub mod model;
 pub mod pipeline;
+pub mod pointing;
 pub mod realtime;
 pub mod sim;
 pub mod validate;

@@ -23,6 +23,7 @@ pub mod import;
 pub mod info;
 pub mod interrupt;
 pub mod metadata;
+pub mod pointing;
 pub mod realtime;
 pub mod reconstruct;
 pub mod simulate;
@@ -69,6 +70,9 @@ pub enum Command {
     /// Box A against box B: the difference of their camera-frame rates, its Allan
     /// deviation and what the motion leaves in it (no star camera needed).
     Boxes(boxes::Args),
+    /// Every detector of a focal plane at its own sample times (RA, Dec, polarisation
+    /// angle and σ's) from a reconstruction, as Parquet for the map-maker.
+    Pointing(pointing::Args),
 }
 
 /// The messages a log tool (`export`, `cut`) keeps: some topics and a span of log time.
@@ -157,5 +161,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Metadata(args) => metadata::run(&args),
         Command::Doctor(args) => doctor::run(&args),
         Command::Boxes(args) => boxes::run(&args),
+        Command::Pointing(args) => pointing::run(&args),
     }
 }

@@ -20,6 +20,7 @@
 //! - [`import`](mod@import): a team's own recording (CSV, dirfile, ROS 2) as a flight log;
 //! - [`cut`](mod@cut): a copy of a log with some topics and a span, or with a metadata
 //!   record set, every other record and attachment kept;
+//! - [`pointing`](mod@pointing): every detector at its own sample times, as Parquet;
 //! - [`progress`]: the progress bar of long steps.
 
 pub mod allan;
@@ -35,6 +36,7 @@ pub mod example;
 pub mod export;
 pub mod flight;
 pub mod import;
+pub mod pointing;
 pub mod progress;
 pub mod realtime;
 pub mod reconstruct;
