@@ -74,6 +74,7 @@ pub fn run_demo(args: &Args) -> Result<()> {
         parent_smoothing_s: 0.5,
         triggers_from: None,
         full_truth: false,
+        truth_at: None,
     })?;
 
     announce(

@@ -10,6 +10,7 @@ use std::path::PathBuf;
 use crate::cli::print_json;
 use crate::error::{Error, Result};
 use crate::io::Provenance;
+use crate::io::detector_times::TimeSpec;
 use crate::io::topics;
 use crate::pipeline::simulate::{DEFAULT_PRESET, SimRequest, parse_duration_s, write_flight_with};
 
@@ -56,6 +57,11 @@ pub struct Args {
     /// 1 Hz), /truth/horizontal and /tf (10 Hz).
     #[arg(long)]
     pub full_truth: bool,
+    /// Also write the exact parent attitude at these times (`/truth/attitude_at_times`):
+    /// a `.npy`, `.parquet` or `.csv` of int64 ns since the Unix epoch (`t_ns`), as
+    /// `pointing --times` reads.
+    #[arg(long)]
+    pub truth_at: Option<PathBuf>,
 }
 
 /// Runs `gyrostar simulate`.
@@ -70,6 +76,10 @@ pub fn run(args: &Args) -> Result<()> {
         parent_smoothing_s: args.parent_smoothing_s,
         triggers_from: args.triggers_from.clone(),
         full_truth: args.full_truth,
+        truth_at: args.truth_at.clone().map(|path| TimeSpec::File {
+            path,
+            epoch_ns: None,
+        }),
     };
     let (config, sim_inputs) = request.resolve()?;
     if args.print_config {

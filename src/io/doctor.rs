@@ -1197,7 +1197,7 @@ fn report_channels(
 /// does not list.
 pub fn catalogue_schema(topic: &str) -> Option<&'static str> {
     let fixed = match topic {
-        topics::TRUTH_ATTITUDE => AttitudeMsg::SCHEMA_NAME,
+        topics::TRUTH_ATTITUDE | topics::TRUTH_ATTITUDE_AT_TIMES => AttitudeMsg::SCHEMA_NAME,
         topics::TRUTH_HORIZONTAL => HorizontalAttitudeMsg::SCHEMA_NAME,
         topics::TRUTH_GYRO_BIAS_A | topics::TRUTH_GYRO_BIAS_B => GyroBiasTruthMsg::SCHEMA_NAME,
         topics::GPS => GpsPositionMsg::SCHEMA_NAME,

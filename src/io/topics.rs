@@ -5,6 +5,8 @@ use crate::model::sensor::CoarseSensorKind;
 
 /// True attitude of the star-camera frame at every gyro sample (simulations only).
 pub const TRUTH_ATTITUDE: &str = "/truth/attitude";
+/// The true attitude at times asked for (`simulate --truth-at`), e.g. a detector's.
+pub const TRUTH_ATTITUDE_AT_TIMES: &str = "/truth/attitude_at_times";
 /// True pointing in the observer's horizontal frame (simulations only).
 pub const TRUTH_HORIZONTAL: &str = "/truth/horizontal";
 /// True gyro bias of box A at every gyro sample (simulations only).
@@ -119,6 +121,7 @@ impl std::str::FromStr for GyroBoxId {
 pub fn catalogue() -> Vec<String> {
     let mut topics: Vec<String> = [
         TRUTH_ATTITUDE,
+        TRUTH_ATTITUDE_AT_TIMES,
         TRUTH_HORIZONTAL,
         TRUTH_GYRO_BIAS_A,
         TRUTH_GYRO_BIAS_B,

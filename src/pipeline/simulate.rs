@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 use crate::io::config_file::ConfigText;
 use crate::io::convert;
+use crate::io::detector_times::{TimeReader, TimeSpec};
 use crate::io::messages::{
     AttitudeMsg, CoarseReadingMsg, FrameTransformMsg, GpsPositionMsg, GyroBiasTruthMsg,
     GyroRatesMsg, HorizontalAttitudeMsg, LocationFixMsg, StarCameraSolutionMsg,
@@ -51,6 +52,8 @@ pub struct SimRequest {
     pub triggers_from: Option<PathBuf>,
     /// Every truth channel at every gyro sample, over the config's rates.
     pub full_truth: bool,
+    /// Also the parent attitude at these times (`/truth/attitude_at_times`).
+    pub truth_at: Option<TimeSpec>,
 }
 
 impl SimRequest {
@@ -61,6 +64,10 @@ impl SimRequest {
             .chain(&self.parent_from)
             .chain(&self.triggers_from)
             .map(PathBuf::as_path)
+            .chain(self.truth_at.iter().filter_map(|spec| match spec {
+                TimeSpec::File { path, .. } => Some(path.as_path()),
+                TimeSpec::Rate { .. } => None,
+            }))
             .collect()
     }
 
@@ -119,6 +126,22 @@ fn read_inputs(args: &SimRequest, config: &mut SimConfig) -> Result<SimInputs> {
             replays.push(ReplayedTriggers::new(times));
         }
         inputs.triggers = Some(replays);
+    }
+    if let Some(spec) = &args.truth_at {
+        let mut reader = TimeReader::open(spec)?;
+        loop {
+            let block = reader.next_block(1 << 16)?;
+            if block.is_empty() {
+                break;
+            }
+            for t in block {
+                let t = u64::try_from(t).map_err(|_| Error::Import {
+                    origin: reader.origin().to_string(),
+                    reason: format!("time {t} ns is before the Unix epoch"),
+                })?;
+                inputs.truth_at.push(Timestamp::from_nanos(t));
+            }
+        }
     }
     config.validate()?;
     Ok(inputs)
@@ -209,6 +232,9 @@ pub fn write_flight_with(
     };
     let mut log = LogWriter::create_with(output, inputs, provenance, options)?;
     let mut sink = McapSink::new(&mut log, config.output.tf_every_samples)?;
+    if !sim_inputs.truth_at.is_empty() {
+        sink.truth_at = Some(sink.log.channel(topics::TRUTH_ATTITUDE_AT_TIMES)?);
+    }
     let mut bar = Progress::new("simulate", show_progress);
     let (summary, records) = simulate(config, sim_inputs, &mut sink, &mut |done, total| {
         bar.update(done, total)
@@ -227,6 +253,7 @@ struct McapSink<'a> {
     tf_every: u64,
     samples: u64,
     truth: Channel<AttitudeMsg>,
+    truth_at: Option<Channel<AttitudeMsg>>,
     horizontal: Channel<HorizontalAttitudeMsg>,
     tf: Channel<FrameTransformMsg>,
     gps: Channel<GpsPositionMsg>,
@@ -249,6 +276,7 @@ impl<'a> McapSink<'a> {
     fn new(log: &'a mut LogWriter, tf_every: u64) -> Result<Self> {
         Ok(McapSink {
             truth: log.channel(topics::TRUTH_ATTITUDE)?,
+            truth_at: None,
             horizontal: log.channel(topics::TRUTH_HORIZONTAL)?,
             tf: log.channel(topics::TF)?,
             gps: log.channel(topics::GPS)?,
@@ -289,6 +317,18 @@ impl FlightSink for McapSink<'_> {
             self.log.write(&mut self.tf, t, t, &tf)?;
         }
         self.samples += 1;
+        Ok(())
+    }
+
+    fn truth_attitude_at(&mut self, t: Timestamp, a: &Attitude) -> Result<()> {
+        if let Some(channel) = self.truth_at.as_mut() {
+            let msg = AttitudeMsg {
+                ra_rad: a.ra_rad,
+                dec_rad: a.dec_rad,
+                roll_rad: a.roll_rad,
+            };
+            self.log.write(channel, t, t, &msg)?;
+        }
         Ok(())
     }
 

@@ -46,6 +46,10 @@ use crate::sim::star_camera::{
 pub trait FlightSink {
     /// The true camera-0 attitude at a gyro sample.
     fn truth_attitude(&mut self, t: Timestamp, attitude: &Attitude) -> Result<()>;
+    /// The parent attitude at one of the times asked for ([`SimInputs::truth_at`]).
+    fn truth_attitude_at(&mut self, _t: Timestamp, _attitude: &Attitude) -> Result<()> {
+        Ok(())
+    }
     /// The true pointing in the horizontal frame.
     fn truth_horizontal(&mut self, t: Timestamp, pointing: &HorizontalPointing) -> Result<()>;
     /// The full true bias of a box.
@@ -475,6 +479,10 @@ pub struct SimInputs {
     pub parent: Option<RecordedAttitude>,
     /// Recorded trigger times per camera (`--triggers-from`), instead of the trigger rule.
     pub triggers: Option<Vec<ReplayedTriggers>>,
+    /// Times (increasing) to write the exact parent attitude at as well, e.g. a
+    /// detector's sample times: what interpolating between gyro samples is measured
+    /// against.
+    pub truth_at: Vec<Timestamp>,
 }
 
 /// The true camera-0 attitude, from the motion and the site or from a recording.
@@ -546,6 +554,8 @@ pub fn simulate(
         start,
     };
     let mut replayed = inputs.triggers;
+    let truth_at = inputs.truth_at;
+    let mut next_truth_at = 0usize;
 
     let mut boxes = Vec::new();
     for d in drawn {
@@ -607,6 +617,15 @@ pub fn simulate(
         let omega = log_so3(&(rotation.inverse() * next_rotation)) / dt_s;
         let attitude = Attitude::from_equatorial_from_camera(&rotation);
         sink.truth_attitude(t, &attitude)?;
+        // The times asked for before the next sample (from the flight's start: any before
+        // it go with the first), the parent itself there.
+        while let Some(&t_at) = truth_at.get(next_truth_at)
+            && t_at < t_next
+        {
+            let exact = Attitude::from_equatorial_from_camera(&parent.rotation_at(t_at));
+            sink.truth_attitude_at(t_at, &exact)?;
+            next_truth_at += 1;
+        }
         if k.is_multiple_of(config.output.horizontal_every_samples) {
             sink.truth_horizontal(t, &pointing)?;
         }
@@ -745,6 +764,10 @@ pub fn simulate(
             progress(k, samples);
         }
     }
+    for &t_at in &truth_at[next_truth_at.min(truth_at.len())..] {
+        let exact = Attitude::from_equatorial_from_camera(&parent.rotation_at(t_at));
+        sink.truth_attitude_at(t_at, &exact)?;
+    }
     progress(samples, samples);
     summary.end = clock.sample_time(samples.saturating_sub(1)).to_string();
     Ok((summary, records))
@@ -836,6 +859,7 @@ mod tests {
         lost: Vec<(GyroBoxId, Timestamp)>,
         bias: Vec<(GyroBoxId, Timestamp, [f64; 3])>,
         truth: usize,
+        truth_at: Vec<(Timestamp, Attitude)>,
     }
 
     impl Readings {
@@ -855,6 +879,10 @@ mod tests {
     impl FlightSink for Readings {
         fn truth_attitude(&mut self, _: Timestamp, _: &Attitude) -> Result<()> {
             self.truth += 1;
+            Ok(())
+        }
+        fn truth_attitude_at(&mut self, t: Timestamp, a: &Attitude) -> Result<()> {
+            self.truth_at.push((t, *a));
             Ok(())
         }
         fn truth_horizontal(&mut self, _: Timestamp, _: &HorizontalPointing) -> Result<()> {
@@ -943,6 +971,7 @@ mod tests {
             let inputs = || SimInputs {
                 parent: Some(parent.clone()),
                 triggers: None,
+                ..SimInputs::default()
             };
             let flight = run_with(&config, inputs());
             // Box A of a flight whose master clock starts 4 ms later.
@@ -1063,5 +1092,46 @@ mod tests {
         let lost = without.gyro.len() - kept.len();
         assert!((250..=251).contains(&lost), "{lost} readings lost");
         assert!(kept == with.gyro, "readings outside the gap changed");
+    }
+
+    #[test]
+    fn the_parent_at_asked_times_is_exact_and_changes_no_reading() {
+        let config = noise_free_config(false, 0.0);
+        let start = config.start().expect("start");
+        let plain = run(&config);
+        // Times between samples, one on a sample, one before the start, one past the end.
+        let mut asked: Vec<Timestamp> = (0..50)
+            .map(|k| Timestamp::from_nanos(start.as_nanos() + 3_700_000 + k * 23_456_789))
+            .collect();
+        asked.insert(0, Timestamp::from_nanos(start.as_nanos() - 1_000_000));
+        asked.insert(1, start);
+        let end = start.offset_by_s(config.duration_s + 0.5).expect("end");
+        asked.push(end);
+        let inputs = SimInputs {
+            truth_at: asked.clone(),
+            ..SimInputs::default()
+        };
+        let with = run_with(&config, inputs);
+        assert_eq!(with.gyro, plain.gyro, "asking for truth draws nothing");
+        assert_eq!(with.truth, plain.truth);
+        let times: Vec<Timestamp> = with.truth_at.iter().map(|(t, _)| *t).collect();
+        assert_eq!(times, asked, "every time asked, in order");
+        // Each is the parent itself at that time.
+        let parent = Parent {
+            motion: parent_motion(&config).expect("motion"),
+            recorded: None,
+            site: match config.motion.fixed_observer() {
+                Some(observer) => Site::Fixed(observer),
+                None => Site::Track(
+                    GpsTrack::new(&config.gps, &mut stream_rng(config.seed, Stream::Gps))
+                        .expect("gps"),
+                ),
+            },
+            start,
+        };
+        for (t, a) in &with.truth_at {
+            let exact = Attitude::from_equatorial_from_camera(&parent.rotation_at(*t));
+            assert_eq!(*a, exact);
+        }
     }
 }
