@@ -25,6 +25,7 @@ mod import_real;
 mod import_ros2;
 mod io_logs;
 mod noise;
+mod pointing;
 mod rates;
 mod realtime;
 mod reconstruct;
