@@ -14,6 +14,7 @@ use nalgebra::UnitQuaternion;
 use serde::Serialize;
 
 use crate::error::{Error, Result};
+use crate::io::WireMessage;
 use crate::io::columns_parquet::{ColumnData, ColumnKind, ColumnsParquet};
 use crate::io::convert;
 use crate::io::detector_times::{TimeReader, TimeSpec};
@@ -158,7 +159,16 @@ fn read_series(
     gap_ns: i64,
 ) -> Result<AttitudeSeries> {
     let path = log.path();
-    let with_sigma = topic != topics::TRUTH_ATTITUDE;
+    // A `gyrostar.Attitude` channel (a simulation's truth) has no σ's; anything else is
+    // read as the reconstruction's `gyrostar.AttitudeEstimate`.
+    let with_sigma = log.summary().is_none_or(|summary| {
+        !summary.channels.values().any(|c| {
+            c.topic == topic
+                && c.schema
+                    .as_ref()
+                    .is_some_and(|s| s.name == AttitudeMsg::SCHEMA_NAME)
+        })
+    });
     let samples: Vec<(Timestamp, [f64; 6])> = if with_sigma {
         log.read_topic::<AttitudeEstimateMsg>(topic, Some(range))?
             .into_iter()
