@@ -13,6 +13,7 @@ use crate::pipeline::{CameraChoice, GyroChoice, ReconstructConfig};
 pub mod allan;
 pub mod boxes;
 pub mod calibrate;
+pub mod campaign;
 pub mod cut;
 pub mod demo;
 pub mod doctor;
@@ -73,6 +74,8 @@ pub enum Command {
     /// Every detector of a focal plane at its own sample times (RA, Dec, polarisation
     /// angle and σ's) from a reconstruction, as Parquet for the map-maker.
     Pointing(pointing::Args),
+    /// Monte-Carlo campaigns: plan, run (one shard or all), Slurm job arrays, merge.
+    Campaign(campaign::Args),
 }
 
 /// The messages a log tool (`export`, `cut`) keeps: some topics and a span of log time.
@@ -162,5 +165,6 @@ pub fn run(cli: Cli) -> Result<()> {
         Command::Doctor(args) => doctor::run(&args),
         Command::Boxes(args) => boxes::run(&args),
         Command::Pointing(args) => pointing::run(&args),
+        Command::Campaign(args) => campaign::run(&args),
     }
 }

@@ -408,3 +408,105 @@ pub fn allan(
     p.legend(&entries);
     svg.finish()
 }
+
+/// One series of a campaign plot: every run as a hollow circle, and the mean of each
+/// point with ±1 sample standard deviation as a line with bars.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct CampaignSeries {
+    pub label: String,
+    /// (parameter, figure) of each run.
+    pub runs: Vec<(f64, f64)>,
+    /// (parameter, mean, standard deviation) of each point, in parameter order.
+    pub means: Vec<(f64, f64, f64)>,
+}
+
+/// A horizontal line across a campaign plot (a requirement), with its label.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReferenceLine {
+    pub value: f64,
+    pub label: String,
+}
+
+/// A campaign's figure against a parameter (`campaign merge`); a log axis for a
+/// positive parameter spanning more than a decade. `subtitle` goes under the title.
+pub fn campaign(
+    series: &[CampaignSeries],
+    reference: Option<&ReferenceLine>,
+    labels: (&str, &str),
+    title: &str,
+    subtitle: &[String],
+) -> String {
+    const COLORS: [&str; 6] = [BLUE, RED, GREEN, ORANGE, "#9467bd", "#8c564b"];
+    let (x_label, y_label) = labels;
+    let width = 760.0;
+    let top = 44.0 + 14.0 * subtitle.len() as f64;
+    let mut svg = Svg::new(width, top + 480.0);
+    svg.text(width / 2.0, 22.0, 15.0, "middle", title);
+    for (k, line) in subtitle.iter().enumerate() {
+        svg.text(width / 2.0, 40.0 + 14.0 * k as f64, 11.0, "middle", line);
+    }
+    let (x_lo, x_hi) = extent(series.iter().flat_map(|s| s.runs.iter().map(|r| r.0)));
+    let (y_lo, y_hi) = extent(
+        series
+            .iter()
+            .flat_map(|s| {
+                s.runs
+                    .iter()
+                    .map(|r| r.1)
+                    .chain(s.means.iter().flat_map(|m| [m.1 - m.2, m.1 + m.2]))
+            })
+            .chain(reference.map(|r| r.value)),
+    );
+    let frame = Rect {
+        x: 90.0,
+        y: top,
+        w: width - 130.0,
+        h: 400.0,
+    };
+    // The points off the frame's edges: a third of a decade, or 5 % of the span.
+    let log_x = x_lo > 0.0 && x_hi > 10.0 * x_lo;
+    let x_axis = if log_x {
+        Axis::log(x_lo / 2.0, x_hi * 2.0, x_label)
+    } else {
+        let pad = 0.05 * (x_hi - x_lo).max(x_hi.abs() * 0.1).max(1e-12);
+        Axis::linear(x_lo - pad, x_hi + pad, x_label)
+    };
+    // From zero (or below), with room above the points for the legend.
+    let y_min = y_lo.min(0.0);
+    let span = (y_hi - y_min).max(1e-9);
+    let y_axis = Axis::linear(y_min - 0.02 * span, y_hi + 0.3 * span, y_label);
+    let mut p = svg.panel(frame, x_axis, y_axis);
+    let mut legend: Vec<(String, Style)> = Vec::new();
+    if let Some(r) = reference {
+        // Across the whole frame (the panel clips it).
+        let span = (x_hi - x_lo).abs().max(x_hi.abs()).max(1e-12);
+        let (lo, hi) = if log_x {
+            (x_lo / 100.0, x_hi * 100.0)
+        } else {
+            (x_lo - 10.0 * span, x_hi + 10.0 * span)
+        };
+        p.line(&[lo, hi], &[r.value, r.value], Style::dashed(BLACK, 1.2));
+        legend.push((r.label.clone(), Style::dashed(BLACK, 1.2)));
+    }
+    for (i, s) in series.iter().enumerate() {
+        let color = COLORS[i % COLORS.len()];
+        let rx: Vec<f64> = s.runs.iter().map(|r| r.0).collect();
+        let ry: Vec<f64> = s.runs.iter().map(|r| r.1).collect();
+        p.dots(&rx, &ry, Style::circles(color, 3.5));
+        let mx: Vec<f64> = s.means.iter().map(|m| m.0).collect();
+        let my: Vec<f64> = s.means.iter().map(|m| m.1).collect();
+        p.line(&mx, &my, Style::line(color, 1.6));
+        for &(x, mean, sd) in &s.means {
+            if sd.is_finite() {
+                p.line(&[x, x], &[mean - sd, mean + sd], Style::line(color, 1.2));
+            }
+        }
+        legend.push((
+            format!("{} (runs; mean ± 1σ)", s.label),
+            Style::line(color, 1.6),
+        ));
+    }
+    let entries: Vec<(&str, Style)> = legend.iter().map(|(l, s)| (l.as_str(), *s)).collect();
+    p.legend(&entries);
+    svg.finish()
+}

@@ -1,7 +1,8 @@
 //! A Parquet file of plain columns, written a row group at a time and whole or not at
 //! all (to `OUT.partial`, renamed when finished): `INT64`, `DOUBLE`, and labels (a
 //! `STRING` column of a few names, given as indices into them, dictionary-encoded).
-//! For the pointing tables (`gyrostar pointing`), whose rows come in blocks.
+//! For the pointing tables (`gyrostar pointing`), whose rows come in blocks, and the
+//! campaign tables (`gyrostar campaign merge`).
 
 use std::fs::File;
 use std::io::BufWriter;
@@ -57,12 +58,13 @@ pub struct ColumnsParquet {
 }
 
 impl ColumnsParquet {
-    /// Starts `output` (as `output.partial`) with the columns `(name, kind)`, the
+    /// Starts `output` (as `output.partial`), its schema named `schema_name`, with the columns `(name, kind)`, the
     /// labels of its label columns and key-value metadata; refuses to write over any of
     /// `inputs`. `zstd_level` 0 writes the pages uncompressed.
     pub fn create(
         output: &Path,
         inputs: &[&Path],
+        schema_name: &str,
         columns: &[(&str, ColumnKind)],
         labels: &[String],
         metadata: Vec<(String, String)>,
@@ -84,7 +86,7 @@ impl ColumnsParquet {
                         .build()?,
                 ));
             }
-            Type::group_type_builder("pointing")
+            Type::group_type_builder(schema_name)
                 .with_fields(fields)
                 .build()
         };

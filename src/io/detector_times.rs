@@ -574,6 +574,7 @@ mod tests {
         let mut table = crate::io::columns_parquet::ColumnsParquet::create(
             &pq_path,
             &[],
+            "times",
             &[("t_ns", crate::io::columns_parquet::ColumnKind::Int64)],
             &[],
             Vec::new(),

@@ -21,6 +21,8 @@
 //! - [`cut`](mod@cut): a copy of a log with some topics and a span, or with a metadata
 //!   record set, every other record and attachment kept;
 //! - [`pointing`](mod@pointing): every detector at its own sample times, as Parquet;
+//! - [`campaign`](mod@campaign): Monte-Carlo campaigns over settings and seeds, run here
+//!   or as a Slurm job array, merged into one table;
 //! - [`progress`]: the progress bar of long steps.
 
 pub mod allan;
@@ -28,6 +30,7 @@ pub mod boxes;
 pub mod calibrate;
 pub mod calibrate_joint;
 pub mod camera_alignment;
+pub mod campaign;
 pub mod config;
 pub mod cut;
 pub mod doctor;

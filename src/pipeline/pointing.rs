@@ -413,6 +413,7 @@ pub fn pointing(options: &PointingOptions) -> Result<PointingSummary> {
     let mut table = ColumnsParquet::create(
         &options.output,
         &inputs,
+        "pointing",
         &columns,
         &names,
         metadata,

@@ -50,6 +50,8 @@ pub struct ReconstructOptions {
     pub camera: CameraChoice,
     /// The forward, backward and bias streams at every sample, not decimated.
     pub full_rate: bool,
+    /// A progress bar on stderr (when it is a terminal); `new` sets it.
+    pub progress: bool,
 }
 
 impl ReconstructOptions {
@@ -69,6 +71,7 @@ impl ReconstructOptions {
             gyro_box,
             camera,
             full_rate,
+            progress: true,
         })
     }
 
@@ -248,7 +251,7 @@ pub fn reconstruct(
         ..Summary::default()
     };
     let batch = rayon::current_num_threads().max(1);
-    let mut bar = Progress::new("reconstruct", true);
+    let mut bar = Progress::new("reconstruct", options.progress);
     let mut done = 0u64;
     let total = plan.len() as u64;
     let groups: Vec<&[Segment]> = plan.chunks(batch).collect();

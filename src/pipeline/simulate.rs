@@ -179,7 +179,8 @@ pub fn merge_config_file(base: &SimConfig, path: &Path) -> Result<SimConfig> {
     file.decode_merged(merged)
 }
 
-fn merge_json(base: &mut serde_json::Value, overlay: serde_json::Value) {
+/// Lays `overlay`'s fields over `base` (a motion of another kind replacing it whole).
+pub(crate) fn merge_json(base: &mut serde_json::Value, overlay: serde_json::Value) {
     match (base, overlay) {
         (serde_json::Value::Object(b), serde_json::Value::Object(o)) => {
             for (key, value) in o {

@@ -7,6 +7,7 @@ mod boxes;
 mod calibrate;
 mod calibrate_joint;
 mod camera_alignment;
+mod campaign;
 mod catalogue;
 mod cli_info;
 mod common;
