@@ -37,6 +37,26 @@ fn stderr(output: &std::process::Output) -> String {
     String::from_utf8_lossy(&output.stderr).into_owned()
 }
 
+/// Runs gyrostar, insisting that it fails with every one of `expect` in its message
+/// (and no panic).
+fn fails_with(args: &[&str], expect: &[&str]) {
+    let out = gyrostar(args);
+    let message = stderr(&out);
+    assert!(
+        !out.status.success(),
+        "gyrostar {} succeeded",
+        args.join(" ")
+    );
+    assert!(!message.contains("panicked"), "{message}");
+    for e in expect {
+        assert!(
+            message.contains(e),
+            "gyrostar {}: `{e}` not in: {message}",
+            args.join(" ")
+        );
+    }
+}
+
 #[test]
 fn the_plan_is_the_grid_in_shard_order() {
     let dir = temp_dir();
@@ -122,13 +142,10 @@ fn bad_campaigns_are_refused_naming_the_field() {
             "the test's edit {replace:?} changed nothing"
         );
         std::fs::write(&path, changed).expect("write a file");
-        let out = gyrostar(&["campaign", "plan", path.to_str().expect("a UTF-8 path")]);
-        assert!(!out.status.success(), "{replace:?} was accepted");
-        let message = stderr(&out);
-        assert!(!message.contains("panicked"), "{message}");
-        for e in expect {
-            assert!(message.contains(e), "{replace:?}: `{e}` not in: {message}");
-        }
+        fails_with(
+            &["campaign", "plan", path.to_str().expect("a UTF-8 path")],
+            expect,
+        );
     };
     refused(
         ("gyro_box_a.gain_sigma", "gyro_box_a.gain_sigm"),
@@ -148,18 +165,15 @@ fn bad_campaigns_are_refused_naming_the_field() {
     refused(("\"name\"", "\"nam\""), &["bad.json", "nam"]);
 
     std::fs::write(&path, &original).expect("write a file");
-    let out = gyrostar(&[
-        "campaign",
-        "run",
-        path.to_str().expect("a UTF-8 path"),
-        "--shard",
-        "2",
-    ]);
-    assert!(!out.status.success());
-    assert!(
-        stderr(&out).contains("shard 2 is not in the plan: it has 2 runs"),
-        "{}",
-        stderr(&out)
+    fails_with(
+        &[
+            "campaign",
+            "run",
+            path.to_str().expect("a UTF-8 path"),
+            "--shard",
+            "2",
+        ],
+        &["shard 2 is not in the plan: it has 2 runs"],
     );
 }
 
@@ -292,36 +306,17 @@ fn one_shard_equals_all_and_the_merge_holds_every_run() {
 
     // A directory missing shard 0 is refused, naming it; --allow-missing merges the rest.
     let t2 = dir.path().join("partial");
-    let out = gyrostar(&[
-        "campaign",
-        "merge",
-        p,
-        "--out",
-        one_s,
-        "-o",
-        t2.to_str().expect("a UTF-8 path"),
-    ]);
-    assert!(!out.status.success());
-    assert!(
-        stderr(&out).contains("1 of 2 shards have no result: shard 0"),
-        "{}",
-        stderr(&out)
+    let t2_s = t2.to_str().expect("a UTF-8 path");
+    fails_with(
+        &["campaign", "merge", p, "--out", one_s, "-o", t2_s],
+        &["1 of 2 shards have no result: shard 0"],
     );
     assert!(
         !dir.path().join("partial.csv").exists(),
         "a refused merge wrote a table"
     );
-    let out = run_ok(&[
-        "campaign",
-        "merge",
-        p,
-        "--out",
-        one_s,
-        "-o",
-        t2.to_str().expect("a UTF-8 path"),
-        "--allow-missing",
-        "--json",
-    ]);
+    let merge = ["campaign", "merge", p, "--out", one_s, "-o", t2_s];
+    let out = run_ok(&[&merge[..], &["--allow-missing", "--json"]].concat());
     let summary: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
     assert_eq!(summary["merged"], 1);
     assert_eq!(summary["missing"][0][0], 0);
@@ -331,20 +326,17 @@ fn one_shard_equals_all_and_the_merge_holds_every_run() {
         .expect("read a file")
         .replace("first", "second");
     std::fs::write(&path, edited).expect("write a file");
-    let out = gyrostar(&[
-        "campaign",
-        "merge",
-        p,
-        "--out",
-        all_s,
-        "-o",
-        table.to_str().expect("a UTF-8 path"),
-    ]);
-    assert!(!out.status.success());
-    assert!(
-        stderr(&out).contains("the result of another campaign file"),
-        "{}",
-        stderr(&out)
+    fails_with(
+        &[
+            "campaign",
+            "merge",
+            p,
+            "--out",
+            all_s,
+            "-o",
+            table.to_str().expect("a UTF-8 path"),
+        ],
+        &["the result of another campaign file"],
     );
 }
 
