@@ -58,9 +58,10 @@ pub struct ColumnsParquet {
 }
 
 impl ColumnsParquet {
-    /// Starts `output` (as `output.partial`), its schema named `schema_name`, with the columns `(name, kind)`, the
-    /// labels of its label columns and key-value metadata; refuses to write over any of
-    /// `inputs`. `zstd_level` 0 writes the pages uncompressed.
+    /// Starts `output` (as `output.partial`), its schema named `schema_name`, with the
+    /// columns `(name, kind)`, the labels of its label columns and key-value metadata;
+    /// refuses to write over any of `inputs`. `zstd_level` 0 writes the pages
+    /// uncompressed.
     pub fn create(
         output: &Path,
         inputs: &[&Path],

@@ -163,6 +163,10 @@ fn bad_campaigns_are_refused_naming_the_field() {
         &["chain.fit", "calibrate"],
     );
     refused(("\"name\"", "\"nam\""), &["bad.json", "nam"]);
+    refused(
+        ("\"name\": \"bad\"", "\"name\": \"../bad\""),
+        &["bad.json: name", "../bad"],
+    );
 
     std::fs::write(&path, &original).expect("write a file");
     fails_with(

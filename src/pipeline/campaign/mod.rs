@@ -264,9 +264,25 @@ impl Campaign {
     /// Reads and checks `path`: its syntax, fields, parameters and every run's configs;
     /// an error names the file and the field or parameter.
     pub fn open(path: &Path) -> Result<Campaign> {
-        let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
-        let sha256 = hex(&Sha256::digest(&bytes));
-        let file: CampaignFile = ConfigText::read(path)?.decode()?;
+        let text = ConfigText::read(path)?;
+        // The hash of exactly the text decoded.
+        let sha256 = hex(&Sha256::digest(text.text.as_bytes()));
+        let file: CampaignFile = text.decode()?;
+        let name_ok = !file.name.is_empty()
+            && !file.name.starts_with('.')
+            && file
+                .name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "._-".contains(c));
+        if !name_ok {
+            return Err(Error::Config {
+                field: format!("{}: name", path.display()),
+                reason: format!(
+                    "`{}`: a name is letters, digits, `.`, `_` and `-` (it names the output directory and the Slurm jobs)",
+                    file.name
+                ),
+            });
+        }
         let points = grid_points(path, &file)?;
         let seeds = seed_list(path, &file.seeds)?;
         let mut runs = Vec::with_capacity(points.len() * seeds.len());
